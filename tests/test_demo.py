@@ -92,16 +92,78 @@ def test_summary_lines(report):
 
 
 def test_nine_sensors_tell_the_same_story_as_mtm(report):
-    """The paper's robustness claim (figures 7-9) on the demo specimen: every sensor records
-    hits, and each sensor's activity is concentrated where the MTM catalogue's is, around and
-    after the peak stress (median hit strain within 0.9-1.3 x the peak strain, as the MTM
-    events' median is), none of it in the linear stage below half the peak strain."""
+    """The paper's robustness claim (section 3.2.2, figures 7-9) on the demo specimen: every
+    sensor records hits, and each sensor's activity is where the MTM catalogue's is.
+
+    Why the bounds are what they are (re-derived for issue 11; the former "median hit strain
+    within 0.9-1.3 x the peak strain" was a guess that ignored where the run ends):
+
+    * A PVBM hit is a sensor velocity above the threshold (0.05 m/s, the paper's). The loading
+      alone cannot reach it: the platens squeeze the specimen at the strain rate 2 v / H, so a
+      lateral surface moves at most nu (2 v / H) (W / 2) with nu <= 1 (a 2D bonded packing;
+      the axis sensors move 0 by symmetry). With v = 0.05 m/s, H = 0.1 m, W = 0.05 m that is
+      0.025 m/s < 0.05 m/s: only the waves of bond breaks trigger hits, so **no sensor records a
+      hit before the first crack** (the paper: hits "emerge" with the cracks, figure 7). This
+      replaces "nothing below half the peak strain", which was weaker and not derived.
+    * Hits are the sensors' view of the same cracks (near-field, so weighted by the distance to
+      each crack): **each sensor's median hit strain lies inside the central 80 % of the MTM
+      events' strains** (their 10 % and 90 % quantiles). A sensor outside it would be reading
+      something the cracks do not do (e.g. loading noise before, or ringing after, the
+      cracking). Where that range sits is set by the run, not by a fixed factor: the run stops
+      at a 30 % post-peak drop, which the 2,000-disc specimen reaches at about 1.39 x the peak
+      strain with most of its cracks after the peak (86 % of the MTM events here), so a sensor
+      near the late macro-fracture (e, on the axis) has its median near 1.35 x the peak strain.
+    * The MTM catalogue itself: most of it at and after the peak (the paper: cracks jump from
+      278 to 427 and MTM hits are 5.45 x PVBM's "at the peak point"), so its median is at least
+      0.9 x the peak strain, and every event lies between the first crack and the run's end.
+    """
     hist = pd.read_csv(report / "dem" / "history.csv")
-    peak = float(hist.strain.iloc[int(np.argmax(hist.stress.to_numpy()))])
+    scene = json.loads((report / "dem" / "scene.json").read_text())
+    k = int(np.argmax(hist.stress.to_numpy()))
+    peak = float(hist.strain.iloc[k])
+    first_crack = float(pd.read_parquet(report / "dem" / "cracks.parquet").strain.min())
+    end = float(hist.strain.iloc[-1])
     pv = read_catalogue(report / "dem" / "pvbm_hits.parquet")
     mtm = read_catalogue(report / "dem" / "mtm_events.parquet")
-    assert 0.9 < np.median(mtm.strain) / peak < 1.3
+    from dem.pvbm import PVBM_PRESET
+
+    w, h = scene["specimen"]["width"], scene["specimen"]["height"]
+    v_lateral_max = 1.0 * (2 * scene["loading"]["velocity"] / h) * (w / 2)
+    assert v_lateral_max < PVBM_PRESET.threshold  # the premise of the first bound
+    assert 0.9 < np.median(mtm.strain) / peak
+    assert first_crack <= mtm.strain.min() and mtm.strain.max() <= end
+    lo, hi = np.quantile(mtm.strain, [0.1, 0.9])
+    assert sorted(set(pv.channel)) == list("abcdefghi")
     for ch, g in pv.groupby("channel"):
         assert len(g) >= 5, ch
-        assert 0.9 < np.median(g.strain) / peak < 1.3, ch
-        assert g.strain.min() > 0.5 * peak, ch
+        assert g.strain.min() >= first_crack, ch
+        assert lo <= np.median(g.strain) <= hi, (ch, np.median(g.strain) / peak, lo / peak,
+                                                 hi / peak)
+
+
+# Regression pins (issue 11): the demo's 2,000-disc run is deterministic (bit-identical for any
+# thread count and chunking), so its headline numbers are pinned to 0.1 %. A pin changes only
+# together with a line in docs/accuracy.md ("Regression pins") saying why. The order-of-magnitude
+# bands next to them are physical sanity checks (the paper's Table 2 and figure 4 scale).
+PINS = {"ucs_MPa": 115.1136, "young_GPa": 21.6989, "peak_strain": 0.005668306,
+        "cracks_at_peak": 20, "cracks": 146, "mtm_events": 134, "pvbm_hits_d": 68,
+        "steps": 96966}
+
+
+def test_regression_pins_of_the_demo_run(report):
+    s = json.loads((report / "summary.json").read_text())["dem"]
+    hist = pd.read_csv(report / "dem" / "history.csv")
+    k = int(np.argmax(hist.stress.to_numpy()))
+    got = {"ucs_MPa": s["ucs_MPa"], "young_GPa": s["young_GPa"],
+           "peak_strain": float(hist.strain.iloc[k]), "cracks_at_peak": int(hist.cracks.iloc[k]),
+           "cracks": s["cracks"], "mtm_events": s["mtm_events"], "pvbm_hits_d": s["pvbm_hits"],
+           "steps": s["steps"]}
+    assert s["n_particles"] == 2000
+    for key, pin in PINS.items():
+        assert got[key] == pytest.approx(pin, rel=1e-3), (key, got[key], pin)
+    # physical sanity bands (order of magnitude of the paper's PFC2D model: 173 MPa, 27.6 GPa,
+    # peak strain 0.65 %, 278 cracks at the peak and 734 MTM events at 16,884 discs)
+    assert 30 < got["ucs_MPa"] < 400 and 5 < got["young_GPa"] < 60
+    assert 2e-3 < got["peak_strain"] < 2e-2
+    assert 0 < got["cracks_at_peak"] < got["cracks"] and 0 < got["mtm_events"] <= got["cracks"]
+    assert 0 < got["pvbm_hits_d"]
