@@ -197,12 +197,37 @@ def test_checkpoint_resume_is_bit_identical(tmp_path):
     _same(ref, b)
 
 
-def test_same_seed_and_thread_count_give_identical_runs():
+def test_same_seed_gives_identical_runs():
     sc = _weak_scene(mtm_on=False)
     a = Simulation(sc, threads=1)
     a.run(max_steps=3000, progress=False)
-    b = Simulation(sc, threads=2)
+    b = Simulation(sc, threads=1)
     b.run(max_steps=3000, progress=False)
+    _same(a, b)
+
+
+def test_parallel_kernel_is_bit_identical_to_one_thread():
+    """The step kernel's parallel path (``prange`` over blocks of pairs, then of particles)
+    against one thread, bit for bit, through cracks and MTM events.
+
+    Scenes below ``Simulation.parallel_min_particles`` run on one numba thread whatever
+    ``threads`` says, so the 2-thread side lowers the cut-off on its instance. 1,200 discs make
+    several blocks of pairs (512 pairs each) and of particles (256 each): with one block each, a
+    prange would hand all the work to one thread and the comparison would prove nothing (the
+    former test used 400 discs, below the cut-off and one block each). Shown to fail on a kernel
+    perturbed per thread (see the commit that added this test)."""
+    import numba
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("numba has one thread on this machine (NUMBA_NUM_THREADS=1)")
+    sc = _weak_scene(n=1200, mtm_on=True)
+    a = Simulation(sc, threads=1)
+    a.run(max_steps=4000, progress=False)
+    b = Simulation(sc, threads=2)
+    b.parallel_min_particles = 0
+    assert b.n >= 4 * 256
+    b.run(max_steps=4000, progress=False)
+    assert a.n_cracks > 5  # the comparison covers bond breaks and MTM events
     _same(a, b)
 
 
