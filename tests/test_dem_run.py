@@ -10,7 +10,6 @@ import pytest
 from scipy.spatial import cKDTree
 
 from aekit.errors import FormatError, ParameterError
-from dem import mtm
 from dem.engine import Simulation, young_modulus
 from dem.packing import generate_specimen
 from dem.presets import longmaxi_shale
@@ -152,12 +151,18 @@ def test_reduced_run_mtm_events(reduced_run):
     assert np.all(ev["m0"] >= 0)
     # event times lie between the first and the last crack of the run
     assert ev["step"].min() >= cr["step"].min()
-    # independent oracle: the offline clustering of dem.mtm over all cracks gives the same
-    # number of events as the streaming clustering inside the run
-    td = mtm.crack_durations(sim.pc[cr["i"], 0], sim.pc[cr["j"], 0], res.info["vs"], res.dt)
-    labels = mtm.cluster_cracks(cr["step"].to_numpy(), cr["i"].to_numpy(), cr["j"].to_numpy(),
-                                cr["x"].to_numpy(), cr["y"].to_numpy(), td)
-    assert len(np.unique(labels)) == len(ev)
+    # independent oracle: a naive re-clustering of all cracks by the patent rule (shared
+    # particle, within the last crack's duration t_d = 2 max(r) / (v_s / 2)), written in tests/
+    # apart from dem.mtm and the engine, gives the same events as the streaming clustering
+    from naive_mtm import naive_cluster
+
+    r = sim.pc[:, 0]
+    i, j = cr["i"].to_numpy(), cr["j"].to_numpy()
+    td = [2.0 * max(r[a], r[b]) / (0.5 * res.info["vs"]) / res.dt for a, b in zip(i, j)]
+    labels = naive_cluster(cr["step"].tolist(), i.tolist(), j.tolist(), td)
+    assert len(set(labels)) == len(ev)
+    sizes = np.bincount(labels)
+    assert sorted(sizes.tolist()) == sorted(ev["n_cracks"].astype(int).tolist())
 
 
 # ---------------------------------------------------------------- reliability

@@ -68,7 +68,7 @@ def test_vallen_steel_plate_int16_counts_reproduce_hardware(shared_data):
 
 
 def test_vallen_steel_plate_through_aekit_io(shared_data):
-    aio = pytest.importorskip("aekit.io")
+    import aekit.io as aio
     d, hits, *_ = _vallen(shared_data)
     st = aio.read(d / "sample.tradb")
     assert len(st) == 4
@@ -187,7 +187,7 @@ def test_vallen_counts_to_peak_and_peak_frequency_match_visualtr(shared_data):
 
 def test_mistras_through_aekit_io_agrees(shared_data):
     """aekit.io's DTA waveforms (volts referred to the preamp input) give the same hits."""
-    aio = pytest.importorskip("aekit.io")
+    import aekit.io as aio
     rec = aio.read_dta(shared_data / "mistras-dta" / "210527-CH1-15.DTA")
     assert len(rec.waveforms) == 8
     for (r, tr), tr_io in zip(_dta(shared_data), rec.waveforms):

@@ -248,8 +248,16 @@ def test_analyse_decimated_trace_with_offset():
 
 
 def test_paper_sensors_agree_with_engine_preset():
-    presets = pytest.importorskip("dem.presets")
-    ours = pvbm.paper_sensors(0.05, 0.1)
-    theirs = presets.paper_sensors(0.05, 0.1)
-    assert [(s.name, s.x, s.y, (s.dx, s.dy)) for s in theirs] == \
-        [(n, pytest.approx(x), pytest.approx(y), d) for n, x, y, d in ours]
+    """Both sensor lists against the paper's Fig. 6 written out by hand (the engine preset wraps
+    dem.pvbm's grid, so comparing the two with each other would prove nothing): x = 0, 25,
+    50 mm, y = 70, 50, 30 mm, named row by row from the top left, sensing the lateral velocity
+    (outward normal on the faces, +x on the axis)."""
+    from dem import presets
+
+    paper = [(n, x * 1e-3, y * 1e-3, d) for (n, x, y, d) in [
+        ("a", 0, 70, (-1.0, 0.0)), ("b", 25, 70, (1.0, 0.0)), ("c", 50, 70, (1.0, 0.0)),
+        ("d", 0, 50, (-1.0, 0.0)), ("e", 25, 50, (1.0, 0.0)), ("f", 50, 50, (1.0, 0.0)),
+        ("g", 0, 30, (-1.0, 0.0)), ("h", 25, 30, (1.0, 0.0)), ("i", 50, 30, (1.0, 0.0))]]
+    expect = [(n, pytest.approx(x), pytest.approx(y), d) for n, x, y, d in paper]
+    assert [(n, x, y, tuple(d)) for n, x, y, d in pvbm.paper_sensors(0.05, 0.1)] == expect
+    assert [(s.name, s.x, s.y, (s.dx, s.dy)) for s in presets.paper_sensors(0.05, 0.1)] == expect
