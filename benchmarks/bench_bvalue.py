@@ -10,6 +10,7 @@ Run by hand::
 
     .venv/bin/python benchmarks/bench_bvalue.py            # 1e6 hits, window 100, step 1
     .venv/bin/python benchmarks/bench_bvalue.py --n 100000 --repeat 3
+    .venv/bin/python benchmarks/bench_bvalue.py --smoke    # tiny: does it still run?
 """
 
 from __future__ import annotations
@@ -49,7 +50,11 @@ def main(argv=None) -> int:
     ap.add_argument("--step", type=int, default=1)
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--sub", type=int, default=2000, help="windows timed for SeismoStats")
+    ap.add_argument("--smoke", action="store_true",
+                    help="3,000 hits, one repeat, 20 SeismoStats windows: does the script run?")
     args = ap.parse_args(argv)
+    if args.smoke:
+        args.n, args.repeat, args.sub = 3000, 1, 20
 
     from aekit.stats import bvalue
 
@@ -115,6 +120,8 @@ def main(argv=None) -> int:
         mle_t = rows[0][1]
         print(f"# ratio SeismoStats loop / aekit mle: {total / mle_t:.0f}x; "
               f"first {args.sub} windows agree to 1e-10: {ok}")
+        if not ok:
+            return 1
     return 0
 
 

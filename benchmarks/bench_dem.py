@@ -23,6 +23,7 @@ Usage::
     .venv/bin/python benchmarks/bench_dem.py --case scaling
     .venv/bin/python benchmarks/bench_dem.py --case recording --steps 3000
     .venv/bin/python benchmarks/bench_dem.py --case tradeoff --sizes 1000 2000 --velocity 0.15
+    .venv/bin/python benchmarks/bench_dem.py --smoke   # every case, tiny: does it still run?
 """
 
 from __future__ import annotations
@@ -56,9 +57,10 @@ def time_steps(sim: Simulation, steps: int) -> float:
     return time.perf_counter() - t0
 
 
-def case_full(steps: int, repeats: int) -> list[dict]:
+def case_full(steps: int, repeats: int, n: int | None = None) -> list[dict]:
     out = []
-    sims = {th: Simulation(longmaxi_shale(), threads=th) for th in (1, 2)}
+    kw = {} if n is None else {"n_particles": n}
+    sims = {th: Simulation(longmaxi_shale(**kw), threads=th) for th in (1, 2)}
     for sim in sims.values():
         sim.advance(50)
     times: dict[int, list[float]] = {1: [], 2: []}
@@ -77,14 +79,15 @@ def case_full(steps: int, repeats: int) -> list[dict]:
     return out
 
 
-def case_scaling(repeats: int, sizes=(1000, 4000, 16884, 64000)) -> list[dict]:
+def case_scaling(repeats: int, sizes=(1000, 4000, 16884, 64000),
+                 steps_override: int | None = None) -> list[dict]:
     out = []
     for th in (1, 2):
         for n in sizes:
             t0 = time.perf_counter()
             sim = Simulation(longmaxi_shale(n_particles=n), threads=th)
             setup = time.perf_counter() - t0
-            steps = max(200, int(3e7 / n))
+            steps = steps_override or max(200, int(3e7 / n))
             sim.advance(20)
             ts = [time_steps(sim, steps) for _ in range(repeats)]
             med = statistics.median(ts)
@@ -137,7 +140,7 @@ def case_recording(steps: int, repeats: int, n: int, scale: float, threads: int)
     return out
 
 
-def _ucs_run(n: int, safety: float, velocity: float) -> dict:
+def _ucs_run(n: int, safety: float, velocity: float, max_steps: int | None = None) -> dict:
     from dem.engine import young_modulus
     sc = longmaxi_shale(n_particles=n)
     sc.timestep.safety = safety
@@ -145,7 +148,7 @@ def _ucs_run(n: int, safety: float, velocity: float) -> dict:
     sc.record.history_every = 20
     sim = Simulation(sc, threads=1)
     t0 = time.perf_counter()
-    res = sim.run(progress=False)
+    res = sim.run(progress=False, max_steps=max_steps)
     wall = time.perf_counter() - t0
     h = res.history
     k = int(h["stress"].to_numpy().argmax())
@@ -155,16 +158,16 @@ def _ucs_run(n: int, safety: float, velocity: float) -> dict:
             "cracks_total": int(len(res.cracks))}
 
 
-def case_tradeoff(safeties, sizes, velocity: float) -> list[dict]:
+def case_tradeoff(safeties, sizes, velocity: float, max_steps: int | None = None) -> list[dict]:
     out = []
-    runs = [_ucs_run(sizes[0], s, velocity) for s in safeties]
+    runs = [_ucs_run(sizes[0], s, velocity, max_steps) for s in safeties]
     ref = min(runs, key=lambda r: r["safety"])
     for r in runs:
         r.update(case="tradeoff-safety", ucs_err=r["ucs_Pa"] / ref["ucs_Pa"] - 1,
                  E_err=r["E_Pa"] / ref["E_Pa"] - 1,
                  cracks_err=r["cracks_at_peak"] / max(ref["cracks_at_peak"], 1) - 1)
         out.append(r)
-    runs = [_ucs_run(n, 0.8, velocity) for n in sizes]
+    runs = [_ucs_run(n, 0.8, velocity, max_steps) for n in sizes]
     ref = max(runs, key=lambda r: r["particles"])
     for r in runs:
         r.update(case="tradeoff-resolution", ucs_err=r["ucs_Pa"] / ref["ucs_Pa"] - 1,
@@ -186,15 +189,23 @@ def main() -> None:
     ap.add_argument("--strength-scale", type=float, default=0.02)
     ap.add_argument("--threads", type=int, default=1, help="threads for --case recording")
     ap.add_argument("--json", default=None, help="write the results here")
+    ap.add_argument("--smoke", action="store_true",
+                    help="every case at a tiny size (300 discs, a few dozen steps) to check that "
+                         "the script runs (tests/test_benchmarks_smoke.py); no figures")
     a = ap.parse_args()
     res = {"machine": machine(), "results": []}
-    if a.case in ("full", "all"):
+    if a.smoke:
+        res["results"] += case_full(20, 1, n=300)
+        res["results"] += case_scaling(1, sizes=(300, 600), steps_override=20)
+        res["results"] += case_recording(30, 1, 300, a.strength_scale, 1)
+        res["results"] += case_tradeoff([0.8, 1.0], [300], 0.15, max_steps=200)
+    if not a.smoke and a.case in ("full", "all"):
         res["results"] += case_full(a.steps, a.repeats)
-    if a.case in ("scaling", "all"):
+    if not a.smoke and a.case in ("scaling", "all"):
         res["results"] += case_scaling(a.repeats)
-    if a.case in ("recording", "all"):
+    if not a.smoke and a.case in ("recording", "all"):
         res["results"] += case_recording(a.steps, a.repeats, a.particles, a.strength_scale, a.threads)
-    if a.case == "tradeoff":
+    if not a.smoke and a.case == "tradeoff":
         res["results"] += case_tradeoff(a.safety, a.sizes, a.velocity)
     res["machine"]["load_avg_end"] = os.getloadavg()
     for r in res["results"]:
@@ -206,6 +217,8 @@ def main() -> None:
         with open(a.json, "w") as fh:
             json.dump(res, fh, indent=1, default=lambda o: o.tolist()
                       if isinstance(o, np.ndarray) else str(o))
+    if any(r.get("identical_crack_counts") is False for r in res["results"]):
+        raise SystemExit("recording changed the physics: crack counts differ between variants")
 
 
 if __name__ == "__main__":

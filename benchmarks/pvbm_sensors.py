@@ -8,6 +8,7 @@ Kolmogorov-Smirnov distance of each sensor's hit-strain distribution to the pool
 Run by hand (about 2-3 minutes at 4,000 discs on this machine):
 
     .venv/bin/python benchmarks/pvbm_sensors.py --particles 4000 --out docs/images/pvbm_sensors
+    .venv/bin/python benchmarks/pvbm_sensors.py --smoke    # tiny, into a temporary folder
 
 Writes ``pvbm_sensors.png`` beside ``pvbm_sensors.csv`` (the per-sensor table) and
 ``pvbm_sensors_curves.csv`` (the curves drawn).
@@ -30,8 +31,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--particles", type=int, default=4000)
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--out", default="docs/images/pvbm_sensors")
+    ap.add_argument("--out", default=None, help="default docs/images/pvbm_sensors (smoke: a "
+                    "temporary folder)")
+    ap.add_argument("--smoke", action="store_true",
+                    help="300 discs, platens at 0.5 m/s: does the script still run?")
     args = ap.parse_args()
+    if args.smoke:
+        args.particles = 300
 
     import matplotlib
     matplotlib.use("Agg")
@@ -42,11 +48,14 @@ def main() -> None:
     from dem.presets import longmaxi_shale
     from dem.runfolder import run_to_folder
 
-    out = Path(args.out)
+    keep = tempfile.TemporaryDirectory() if args.smoke and args.out is None else None
+    out = Path(keep.name if keep else (args.out or "docs/images/pvbm_sensors"))
     out.mkdir(parents=True, exist_ok=True)
     scene = longmaxi_shale(n_particles=args.particles, seed=args.seed, sensors=True, mtm=True)
+    if args.smoke:
+        scene.loading.velocity = 0.5
     with tempfile.TemporaryDirectory() as tmp:
-        run = run_to_folder(scene, Path(tmp) / "run", progress=True)
+        run = run_to_folder(scene, Path(tmp) / "run", progress=not args.smoke)
     res, hits = run.result, run.pvbm_hits
     hist, ev = res.history, res.events
     eps_peak = float(hist.strain.iloc[int(np.argmax(hist.stress.to_numpy()))])
@@ -105,6 +114,8 @@ def main() -> None:
             "ucs_MPa": res.peak_stress / 1e6}
     print(table.to_string(index=False))
     print(json.dumps(info))
+    if keep is not None:
+        keep.cleanup()
 
 
 if __name__ == "__main__":

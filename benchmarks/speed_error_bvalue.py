@@ -3,6 +3,7 @@
 
     .venv/bin/python benchmarks/speed_error_bvalue.py                  # ~30 s on 2 cores
     .venv/bin/python benchmarks/speed_error_bvalue.py --events 2e5 --no-plot   # quick
+    .venv/bin/python benchmarks/speed_error_bvalue.py --smoke    # tiny: does it still run?
 
 Synthetic Gutenberg-Richter samples with b = 1 above mc = 2.0: continuous magnitudes
 ``mc + Exp(b ln 10)`` (binning "continuous"), or continuous magnitudes from ``mc - dm/2`` rounded
@@ -234,7 +235,14 @@ def plot(res: dict, outdir: Path) -> list[str]:
     p2 = outdir / "bvalue_cost.png"
     fig.savefig(p2)
     plt.close(fig)
-    return [str(p1.relative_to(ROOT)), str(p2.relative_to(ROOT))]
+    return [_rel(p1), _rel(p2)]
+
+
+def _rel(p: Path) -> str:
+    try:
+        return str(p.relative_to(ROOT))
+    except ValueError:  # --smoke writes to a temporary folder
+        return str(p)
 
 
 def main(argv=None) -> None:
@@ -245,19 +253,35 @@ def main(argv=None) -> None:
     ap.add_argument("--seed", type=int, default=8)
     ap.add_argument("--json", default="/tmp/speed_error_bvalue.json")
     ap.add_argument("--no-plot", action="store_true")
+    ap.add_argument("--smoke", action="store_true",
+                    help="N = 20 and 50 only, 20 samples each, plots and JSON into a temporary "
+                         "folder: does the script still run?")
     a = ap.parse_args(argv)
+    global NS
+    tmp = None
+    if a.smoke:
+        import tempfile
+
+        NS = (20, 50)
+        a.events, a.max_reps, a.calls = 1000, 20, 1
+        tmp = tempfile.TemporaryDirectory()
+        a.json = str(Path(tmp.name) / "speed_error_bvalue.json")
     info = machine()
     res = run_bench(int(a.events), a.max_reps, a.calls, a.seed)
     res["machine"] = info
     res["load_after"] = os.getloadavg()
     res["command"] = "benchmarks/speed_error_bvalue.py " + " ".join(argv or sys.argv[1:])
     if not a.no_plot:
-        res["plots"] = plot(res, ROOT / "docs" / "images" / "accuracy")
+        res["plots"] = plot(res, Path(tmp.name) if tmp else ROOT / "docs" / "images" / "accuracy")
     Path(a.json).write_text(json.dumps(res, indent=1))
     print(json.dumps(info))
     print(f"largest relative difference to tests/naive_bvalue.py: "
           f"{res['worst_rel_diff_vs_naive']:.1e}")
     print(tables(res))
+    if tmp is not None:
+        tmp.cleanup()
+    if not res["worst_rel_diff_vs_naive"] < 1e-9:
+        raise SystemExit("the estimators disagree with tests/naive_bvalue.py")
 
 
 if __name__ == "__main__":

@@ -6,6 +6,7 @@
         # ~20 min on one thread; --velocity 0.05 for the paper speed (16,884 alone: ~16 min)
     .venv/bin/python benchmarks/speed_error_dem.py --study velocity    # n = 1000, ~3 min
     .venv/bin/python benchmarks/speed_error_dem.py --report            # tables from the JSONs
+    .venv/bin/python benchmarks/speed_error_dem.py --smoke             # tiny: does it still run?
 
 Each run is the paper's Longmaxi shale scene (``dem.longmaxi_shale``: 50 x 100 mm, Table 1
 micro-properties, bedding joints), with the nine PVBM sensors and MTM on, loaded to a 30 %
@@ -201,7 +202,7 @@ def plot(path: Path, outdir: Path) -> list[str]:
         p = outdir / f"dem_{study}.png"
         fig.savefig(p)
         plt.close(fig)
-        made.append(str(p.relative_to(ROOT)))
+        made.append(str(p.relative_to(ROOT)) if p.is_relative_to(ROOT) else str(p))
     return made
 
 
@@ -218,7 +219,23 @@ def main(argv=None) -> None:
     ap.add_argument("--out", default=str(OUT))
     ap.add_argument("--report", action="store_true")
     ap.add_argument("--plot", action="store_true")
+    ap.add_argument("--smoke", action="store_true",
+                    help="two 300-disc runs (platens 0.5 m/s, safety 1.0 and 0.8), then the "
+                         "report and the plots, all in a temporary folder: does it still run?")
     a = ap.parse_args(argv)
+    if a.smoke:
+        import tempfile
+
+        with tempfile.TemporaryDirectory() as tmp:
+            out = Path(tmp) / "smoke.jsonl"
+            for safety in (1.0, 0.8):
+                r = one_run(n=300, safety=safety, velocity=0.5, threads=1)
+                r["study"], r["machine"] = "safety", machine()
+                with open(out, "a") as fh:
+                    fh.write(json.dumps(r) + "\n")
+            print(report(out))
+            print(plot(out, Path(tmp) / "images"))
+        return
     out = Path(a.out)
     if a.report or a.plot:
         if a.plot:

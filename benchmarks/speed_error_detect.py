@@ -2,6 +2,7 @@
 
     .venv/bin/python benchmarks/speed_error_detect.py                 # 1e7 samples (~20 s)
     .venv/bin/python benchmarks/speed_error_detect.py --n 2e6 --repeat 3 --no-plot   # quick
+    .venv/bin/python benchmarks/speed_error_detect.py --smoke    # tiny: does it still run?
 
 Signal: ``--n`` samples at 1 MHz, Gaussian noise of 10 uV rms and ``--bursts`` decaying bursts
 (150 kHz, tau 300 us, peak 0.3-30 mV log-uniform); PDT 200 / HDT 800 / HLT 1000 us, 45 dB(AE).
@@ -198,7 +199,7 @@ def plot(res: dict, outdir: Path) -> list[str]:
     p2 = outdir / "detect_dtype_error.png"
     fig.savefig(p2)
     plt.close(fig)
-    return [str(p1.relative_to(ROOT)), str(p2.relative_to(ROOT))]
+    return [str(q.relative_to(ROOT)) if q.is_relative_to(ROOT) else str(q) for q in (p1, p2)]
 
 
 def main(argv=None) -> None:
@@ -208,19 +209,31 @@ def main(argv=None) -> None:
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--json", default="/tmp/speed_error_detect.json")
     ap.add_argument("--no-plot", action="store_true")
+    ap.add_argument("--smoke", action="store_true",
+                    help="2e5 samples, 40 bursts, one repeat, plots and JSON into a temporary "
+                         "folder: does the script still run?")
     a = ap.parse_args(argv)
+    tmp = None
+    if a.smoke:
+        import tempfile
+
+        a.n, a.bursts, a.repeat = 2e5, 40, 1
+        tmp = tempfile.TemporaryDirectory()
+        a.json = str(Path(tmp.name) / "speed_error_detect.json")
     info = machine()
     res = run_bench(int(a.n), a.bursts, a.repeat)
     res["machine"] = info
     res["load_after"] = os.getloadavg()
     res["command"] = "benchmarks/speed_error_detect.py " + " ".join(argv or sys.argv[1:])
     if not a.no_plot:
-        res["plots"] = plot(res, ROOT / "docs" / "images" / "accuracy")
+        res["plots"] = plot(res, Path(tmp.name) if tmp else ROOT / "docs" / "images" / "accuracy")
     Path(a.json).write_text(json.dumps(res, indent=1))
     print(json.dumps(info))
     print(f"{res['n']:.0e} samples, {res['reference_hits']} reference hits, int16 calib "
           f"{res['calib_int16']:.3g} V/count")
     print(table(res))
+    if tmp is not None:
+        tmp.cleanup()
 
 
 if __name__ == "__main__":

@@ -2,6 +2,7 @@
 
     .venv/bin/python benchmarks/stability_long.py                 # everything
     .venv/bin/python benchmarks/stability_long.py --part detect   # or bvalue, dem
+    .venv/bin/python benchmarks/stability_long.py --smoke         # tiny: does it still run?
 
 The short CI versions are tests/test_stability_{detect,bvalue,dem}.py. Here:
 
@@ -118,13 +119,13 @@ OUT = {"n": n, "max_duration": md, "hits": hits, "max_tail_samples": tail,
 """
 
 
-def part_detect() -> dict:
+def part_detect(smoke: bool = False) -> dict:
     from naive_detect import naive_detect
 
     from aekit.hits import detect
 
     sigma = 1e-3
-    x = sigma * np.random.default_rng(1).standard_normal(1_000_000)
+    x = sigma * np.random.default_rng(1).standard_normal(20_000 if smoke else 1_000_000)
     t0 = time.perf_counter()
     ref = naive_detect(x, sigma, fs=1e6, hdt=3, max_duration=200)
     t_naive = time.perf_counter() - t0
@@ -133,9 +134,9 @@ def part_detect() -> dict:
                           "steps_equal": bool(np.array_equal(got.step.to_numpy(),
                                                              [r["step"] for r in ref])),
                           "naive_seconds": t_naive}}
-    out["storm"] = [child(_STORM, "stream", n) for n in (1e6, 1e7, 1e8)]
-    out["storm"].append(child(_STORM, "whole", 2e7))
-    out["continuous"] = [child(_CONT, n, md) for n in (2e7, 1e8)
+    out["storm"] = [child(_STORM, "stream", n) for n in ((3e6,) if smoke else (1e6, 1e7, 1e8))]
+    out["storm"].append(child(_STORM, "whole", 1e5 if smoke else 2e7))
+    out["continuous"] = [child(_CONT, n, md) for n in ((3e6,) if smoke else (2e7, 1e8))
                          for md in ("10000 samples", "none")]
     return out
 
@@ -163,10 +164,10 @@ OUT = {"n": n, "b": b, "rel_err_whole": abs(b - want) / want, "whole_s": t1 - t0
 """
 
 
-def part_bvalue() -> dict:
+def part_bvalue(smoke: bool = False) -> dict:
     from aekit.stats import bvalue
 
-    n, dm, mc = 10_000_000, 0.05, 2.0
+    n, dm, mc = (100_000 if smoke else 10_000_000), 0.05, 2.0
     k = np.random.default_rng(3).geometric(1 - 10 ** (-dm), n) - 1
     m = mc + k * dm
     ln10 = math.log(10)
@@ -194,15 +195,16 @@ def part_bvalue() -> dict:
         b = float(bvalue(data, meth, delta_m=dm, mc=mc, **kw).b[0])
         rows.append({"method": meth, "b": b, "closed_form": w, "rel_err": abs(b - w) / w,
                      "seconds": time.perf_counter() - t0})
-    return {"1e7": rows, "5e7": child(_BIG, 5e7)}
+    return {"1e7": rows, "5e7": child(_BIG, 1e5 if smoke else 5e7)}
 
 
 # --------------------------------------------------------------------------------- dem
-def part_dem() -> dict:
+def part_dem(smoke: bool = False) -> dict:
     from test_stability_dem import _load_to, tiny_cluster
 
     out: dict = {"energy": []}
-    for safety, steps in ((0.5, 1_000_000), (0.25, 2_000_000)):
+    for safety, steps in (((0.5, 1000), (0.25, 2000)) if smoke
+                          else ((0.5, 1_000_000), (0.25, 2_000_000))):
         sim = tiny_cluster()
         sim.dt = safety * sim.dt_crit
         sim.advance(1)
@@ -220,8 +222,8 @@ def part_dem() -> dict:
                               "rel_dev_at_10pct": float((tot[9] - e0) / e0),
                               "cracks": sim.n_cracks})
     out["platen"] = []
-    for f in (1, 3, 10, 30, 100):
-        for eps in (0.001, 0.002, 0.003):
+    for f in ((100,) if smoke else (1, 3, 10, 30, 100)):
+        for eps in ((0.001,) if smoke else (0.001, 0.002, 0.003)):
             platen, mid, got = _load_to(f, strain=eps)
             out["platen"].append({"factor": f, "velocity": 0.05 * f, "strain": got,
                                   "platen_mpa": platen / 1e6, "mid_mpa": mid / 1e6,
@@ -233,16 +235,22 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--part", choices=("detect", "bvalue", "dem", "all"), default="all")
     ap.add_argument("--json", default="/tmp/stability_long.json")
+    ap.add_argument("--smoke", action="store_true",
+                    help="every part at a tiny size, no JSON written: does it still run?")
     a = ap.parse_args(argv)
     res = {"machine": machine()}
     parts = ("detect", "bvalue", "dem") if a.part == "all" else (a.part,)
     for p in parts:
         t0 = time.perf_counter()
-        res[p] = {"detect": part_detect, "bvalue": part_bvalue, "dem": part_dem}[p]()
+        res[p] = {"detect": part_detect, "bvalue": part_bvalue, "dem": part_dem}[p](a.smoke)
         res[p]["wall_s"] = time.perf_counter() - t0
         print(json.dumps({p: res[p]}, indent=1), flush=True)
     res["load_after"] = os.getloadavg()
-    Path(a.json).write_text(json.dumps(res, indent=1))
+    if not a.smoke:
+        Path(a.json).write_text(json.dumps(res, indent=1))
+    text = json.dumps(res)
+    if '"error"' in text or '"steps_equal": false' in text:
+        raise SystemExit("a child process failed or aekit and naive_detect disagree (see above)")
 
 
 if __name__ == "__main__":
