@@ -10,13 +10,22 @@ and metadata in ``.attrs``:
 ``units``
     Column -> unit string where it differs by source (``amplitude``: "V" or "m/s";
     ``energy``: "eu" (1 eu = 1e-14 V^2 s), "J", ...).
+``energy_kind``
+    What the ``energy`` column measures, one of :data:`ENERGY_KINDS`: ``"electrical"`` (the
+    sensor's voltage signal: Vallen eu, AEwin ABS-ENERGY, or hits detected in lab volts),
+    ``"kinetic"`` (PVBM: kinetic energy of the monitored particle), ``"radiated"`` (MTM:
+    seismic energy radiated by the source) or ``"signal"`` (sum x^2 dt of a trace that is not a
+    voltage). Energies of different kinds are never divided (:func:`aekit.compare`), even when
+    their units agree (AEwin J and MTM J). Set by :func:`make_catalogue` from ``source`` and
+    the units unless given.
 ``settings``
     Detector settings or clustering rules used, acquisition setup read from a file.
 ``files``
     Input file(s).
 
 Parquet and CSV files written with :meth:`Catalogue.write` round-trip dtypes and metadata
-(:func:`read_catalogue`).
+(:func:`read_catalogue`). A CSV stays a plain table that any tool opens (``pandas.read_csv``, a
+spreadsheet): its metadata and dtypes go into a sidecar ``<name>.csv.json`` beside it.
 """
 
 from __future__ import annotations
@@ -35,9 +44,43 @@ import pandas as pd
 from aekit.errors import FormatError, ParameterError
 from aekit.utils import atomic_write
 
-__all__ = ["Catalogue", "Column", "COLUMNS", "SOURCES", "make_catalogue", "read_catalogue"]
+__all__ = ["Catalogue", "Column", "COLUMNS", "SOURCES", "ENERGY_KINDS", "make_catalogue",
+           "read_catalogue", "sidecar_path"]
 
 SOURCES = ("lab-hardware", "detected", "pvbm", "mtm")
+
+#: What a catalogue's ``energy`` column measures (``attrs['energy_kind']``): kind -> meaning.
+ENERGY_KINDS: dict[str, str] = {
+    "electrical": "electrical energy of the sensor's voltage signal (lab hardware: Vallen eu, "
+                  "AEwin ABS-ENERGY; hits detected in lab volts: sum V^2 dt)",
+    "kinetic": "kinetic energy of the monitored particle summed over the hit (PVBM: "
+               "sum m v^2 / 2)",
+    "radiated": "seismic energy radiated by the source, from its moment magnitude (MTM)",
+    "signal": "sum x^2 dt of a trace that is not a sensor voltage (trace units^2 s)",
+}
+
+_DEFAULT_KIND = {"lab-hardware": "electrical", "pvbm": "kinetic", "mtm": "radiated"}
+
+
+def default_energy_kind(source: str, units: Mapping[str, str] | None) -> str | None:
+    """The energy kind a catalogue of ``source`` has unless stated (None: unknown).
+
+    Lab hardware: electrical; PVBM: kinetic; MTM: radiated; hits aekit detects: electrical in a
+    voltage trace (amplitude in V or energy in eu), else signal; unknown without units.
+
+    Examples
+    --------
+    >>> default_energy_kind("detected", {"amplitude": "V"}), default_energy_kind("mtm", None)
+    ('electrical', 'radiated')
+    """
+    if source in _DEFAULT_KIND:
+        return _DEFAULT_KIND[source]
+    units = units or {}
+    if units.get("amplitude") == "V" or units.get("energy") == "eu":
+        return "electrical"
+    if units.get("amplitude"):
+        return "signal"
+    return None
 
 
 @dataclass(frozen=True)
@@ -62,7 +105,8 @@ COLUMNS: dict[str, Column] = {
     "counts": Column("Int64", "-", "positive threshold crossings"),
     "counts_to_peak": Column("Int64", "-", "positive crossings up to the peak"),
     "energy": Column("float64", "see attrs['units']['energy'] (eu for lab, J for DEM)",
-                     "hit energy; MTM: radiated energy from Mw"),
+                     "hit energy of the kind in attrs['energy_kind'] (ENERGY_KINDS): electrical "
+                     "(lab), kinetic (PVBM), radiated (MTM, from Mw)"),
     "signal_strength": Column("float64", "trace units x s", "integral of the absolute signal"),
     "rms": Column("float64", "trace units", "RMS over the hit (Vallen hardware: noise before it)"),
     "asl": Column("float64", "dB", "average signal level: mean |x| over the hit, in dB"),
@@ -147,6 +191,11 @@ class Catalogue(pd.DataFrame):
         return self.attrs.setdefault("settings", {})
 
     @property
+    def energy_kind(self) -> str | None:
+        """What the ``energy`` column measures (a key of :data:`ENERGY_KINDS`, or None)."""
+        return self.attrs.get("energy_kind")
+
+    @property
     def files(self) -> list[str]:
         """Input files."""
         return self.attrs.setdefault("files", [])
@@ -197,8 +246,19 @@ class Catalogue(pd.DataFrame):
     def write(self, path: str | os.PathLike, format: str | None = None) -> Path:
         """Write to Parquet (``.parquet``/``.pq``) or CSV (``.csv``), atomically.
 
-        CSV files start with one comment line ``# aekit-catalogue {json}`` holding the metadata and
-        dtypes, so :func:`read_catalogue` restores both.
+        A CSV is a plain table (header row, one row per hit, full float precision) that any
+        tool reads; the metadata and dtypes go into the sidecar :func:`sidecar_path`
+        (``hits.csv`` -> ``hits.csv.json``), so :func:`read_catalogue` restores both. Parquet
+        keeps them in the file's key-value metadata.
+
+        Examples
+        --------
+        >>> import tempfile, pathlib, pandas as pd
+        >>> p = pathlib.Path(tempfile.mkdtemp()) / "hits.csv"
+        >>> cat = make_catalogue({"time": [0.5], "counts": [3]}, source="pvbm")
+        >>> _ = cat.write(p)
+        >>> pd.read_csv(p).columns.tolist(), sidecar_path(p).name
+        (['time', 'counts'], 'hits.csv.json')
         """
         path = Path(path)
         fmt = (format or path.suffix.lstrip(".")).lower()
@@ -207,18 +267,25 @@ class Catalogue(pd.DataFrame):
         elif fmt == "csv":
             self._check_writable()
             with atomic_write(path) as tmp:
-                with open(tmp, "w", newline="") as fh:
-                    fh.write("# aekit-catalogue " + self._meta_json() + "\n")
-                    pd.DataFrame(self).to_csv(fh, index=False, float_format="%.17g")
+                pd.DataFrame(self).to_csv(tmp, index=False, float_format="%.17g")
+            with atomic_write(sidecar_path(path)) as tmp:
+                tmp.write_text(self._meta_json(), encoding="utf-8")
         else:
             raise ParameterError("format", fmt, "catalogues are written as 'parquet' or 'csv'")
         return path
 
 
+def sidecar_path(path: str | os.PathLike) -> Path:
+    """The metadata sidecar of a catalogue CSV: ``hits.csv`` -> ``hits.csv.json``."""
+    path = Path(path)
+    return path.with_name(path.name + ".json")
+
+
 def make_catalogue(data: pd.DataFrame | Mapping[str, Any] | None = None, *, source: str,
                    units: Mapping[str, str] | None = None,
                    settings: Mapping[str, Any] | None = None,
-                   files: list[str] | tuple[str, ...] | None = None) -> Catalogue:
+                   files: list[str] | tuple[str, ...] | None = None,
+                   energy_kind: str | None = None) -> Catalogue:
     """Build a :class:`Catalogue` with the standard dtypes and column order.
 
     Parameters
@@ -229,6 +296,9 @@ def make_catalogue(data: pd.DataFrame | Mapping[str, Any] | None = None, *, sour
         One of :data:`SOURCES`.
     units, settings, files : optional
         Metadata (see the module docstring).
+    energy_kind : str, optional
+        What ``energy`` measures (a key of :data:`ENERGY_KINDS`); default from ``source`` and
+        ``units`` (:func:`default_energy_kind`).
 
     Examples
     --------
@@ -239,6 +309,8 @@ def make_catalogue(data: pd.DataFrame | Mapping[str, Any] | None = None, *, sour
     """
     if source not in SOURCES:
         raise ParameterError("source", source, f"must be one of {SOURCES}")
+    if energy_kind is not None and energy_kind not in ENERGY_KINDS:
+        raise ParameterError("energy_kind", energy_kind, f"must be one of {tuple(ENERGY_KINDS)}")
     df = pd.DataFrame(data if data is not None else {})
     std = [c for c in COLUMNS if c in df.columns]
     rest = [c for c in df.columns if c not in COLUMNS]
@@ -260,6 +332,7 @@ def make_catalogue(data: pd.DataFrame | Mapping[str, Any] | None = None, *, sour
         "units": dict(units or {}),
         "settings": dict(settings or {}),
         "files": [os.fspath(f) for f in (files or [])],
+        "energy_kind": energy_kind or default_energy_kind(source, units),
     }
     return cat
 
@@ -287,12 +360,17 @@ def read_catalogue(path: str | os.PathLike) -> Catalogue:
             with open(path) as fh:
                 first = fh.readline()
             skip = 0
-            if first.startswith("# aekit-catalogue "):
+            side = sidecar_path(path)
+            if side.is_file():
+                meta = _unjson(json.loads(side.read_text(encoding="utf-8")))
+            elif first.startswith("# aekit-catalogue "):  # files of aekit <= 0.1.0
                 meta = _unjson(json.loads(first[len("# aekit-catalogue "):]))
                 skip = 1
             dtypes = (meta or {}).get("dtypes", {})
+            header = pd.read_csv(path, skiprows=skip, nrows=0).columns
             df = pd.read_csv(path, skiprows=skip, keep_default_na=True,
-                             dtype={c: t for c, t in dtypes.items() if t not in ("float64",)})
+                             dtype={c: t for c, t in dtypes.items()
+                                    if t not in ("float64",) and c in header})
         else:
             raise FormatError(path, f"unknown catalogue format {suffix!r} (use .parquet or .csv)")
     except FormatError:

@@ -71,8 +71,10 @@ def test_round_trip_keeps_dtypes_values_and_metadata(tmp_path, ext):
     assert back.settings["1"] == {"threshold": 1.0047e-4, "ddt": 2.5e-4}
     assert np.isnan(back.settings["nan_value"])
     assert back.files == ["/data/sample.pridb"]
-    # no temp files left behind
-    assert [p.name for p in tmp_path.iterdir()] == [f"hits.{ext}"]
+    assert back.energy_kind == "electrical"
+    # no temp files left behind; a CSV has its metadata sidecar beside it
+    expected = {f"hits.{ext}"} | ({"hits.csv.json"} if ext == "csv" else set())
+    assert {p.name for p in tmp_path.iterdir()} == expected
 
 
 def test_empty_catalogue_round_trip(tmp_path):
@@ -106,7 +108,55 @@ def test_failed_write_leaves_old_file(tmp_path, monkeypatch):
     with pytest.raises(RuntimeError):
         cat.write(path)
     assert path.read_bytes() == before
-    assert [p.name for p in tmp_path.iterdir()] == ["h.csv"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["h.csv", "h.csv.json"]
+
+
+def test_csv_is_plain_for_other_tools(tmp_path):
+    """pandas.read_csv / a spreadsheet see the columns and rows, nothing else."""
+    import csv
+
+    cat = _sample()
+    path = cat.write(tmp_path / "hits.csv")
+    text = path.read_text()
+    assert not text.startswith("#") and text.splitlines()[0] == ",".join(cat.columns)
+    plain = pd.read_csv(path)
+    assert list(plain.columns) == list(cat.columns) and len(plain) == len(cat)
+    np.testing.assert_array_equal(plain["time"].to_numpy(), cat["time"].to_numpy())
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    assert len(rows) == len(cat) + 1 and all(len(r) == len(cat.columns) for r in rows)
+
+
+def test_legacy_csv_with_a_comment_line_still_reads(tmp_path):
+    import json
+
+    cat = _sample()
+    path = tmp_path / "old.csv"
+    meta = json.loads(cat._meta_json())
+    with open(path, "w", newline="") as fh:
+        fh.write("# aekit-catalogue " + json.dumps(meta) + "\n")
+        pd.DataFrame(cat).to_csv(fh, index=False, float_format="%.17g")
+    back = read_catalogue(path)
+    pd.testing.assert_frame_equal(pd.DataFrame(back), pd.DataFrame(cat), check_exact=True)
+    assert back.units == cat.units and back.source == "lab-hardware"
+
+
+@pytest.mark.parametrize("source, units, kind", [
+    ("lab-hardware", {"energy": "J"}, "electrical"),   # AEwin ABS-ENERGY, in J
+    ("pvbm", {"energy": "J"}, "kinetic"),
+    ("mtm", {"energy": "J"}, "radiated"),
+    ("detected", {"amplitude": "V", "energy": "eu"}, "electrical"),
+    ("detected", {"amplitude": "m/s"}, "signal"),
+    ("detected", {}, None),
+])
+def test_every_catalogue_energy_has_a_kind(source, units, kind):
+    from aekit.catalogue import ENERGY_KINDS
+
+    cat = make_catalogue({"energy": [1.0]}, source=source, units=units)
+    assert cat.energy_kind == kind and (kind is None or kind in ENERGY_KINDS)
+    assert make_catalogue({}, source="detected", energy_kind="kinetic").energy_kind == "kinetic"
+    with pytest.raises(ParameterError, match="energy_kind"):
+        make_catalogue({}, source="mtm", energy_kind="thermal")
 
 
 def test_object_columns_are_refused_not_mangled(tmp_path):
