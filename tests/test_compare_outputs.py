@@ -98,9 +98,9 @@ def test_save_writes_pngs_beside_their_data_and_a_report(comp, tmp_path):
     assert metrics.loc["mtm", "energy_total"] == pytest.approx(
         comp.metrics.loc["mtm", "energy_total"], rel=1e-9)
     pairs = pd.read_csv(folder / "pairs.csv", index_col="pair")
-    assert pairs.loc["pvbm/mtm", "energy_ratio"] == pytest.approx(
-        comp.metrics.loc["pvbm", "energy_total"] / comp.metrics.loc["mtm", "energy_total"],
-        rel=1e-9)
+    # PVBM (kinetic) and MTM (radiated) energies are both in J, but never divided
+    assert np.isnan(pairs.loc["pvbm/mtm", "energy_ratio"])
+    assert pairs.loc["pvbm/mtm", "energy_note"] == "not comparable: kinetic vs radiated energy"
     text = report.read_text()
     for name in ("hits", "energy", "bvalue", "cumulative"):
         assert f"![{name}]({name}.png)" in text and f"({name}.csv)" in text
