@@ -34,6 +34,9 @@ __all__ = ["run_demo", "lab_part", "DemoResult", "DEFAULT_PARTICLES"]
 #: enough for about two minutes of DEM on two cores.
 DEFAULT_PARTICLES = 2000
 
+#: Packing seed of the demo specimen (that of ``aekit simulate``).
+DEM_SEED = 1
+
 _FEATURES = [  # (column, label, scale to display unit, display unit)
     ("amplitude", "amplitude", 1e3, "mV"),
     ("amplitude_db", "amplitude", 1.0, "dB(AE)"),
@@ -105,27 +108,10 @@ def _write_csv(df: pd.DataFrame, path: Path) -> None:
         df.to_csv(tmp, index=False, float_format="%.6g")
 
 
-def _waveform_figure(tr, hit_row, path: Path) -> None:
-    import matplotlib
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    t = (tr.times("absolute") - tr.stats.trigger_time) * 1e6
-    fig, ax = plt.subplots(figsize=(8, 3.4), layout="constrained")
-    ax.plot(t, tr.data * 1e3, lw=0.4, color="0.25", label=f"channel {tr.stats.channel}")
-    thr = float(tr.stats.threshold) * 1e3
-    ax.axhline(thr, color="tab:red", lw=0.8, ls="--", label=f"threshold {thr * 1e3:.1f} µV")
-    ax.axhline(-thr, color="tab:red", lw=0.8, ls="--")
-    t0 = (float(hit_row.time) - tr.stats.trigger_time) * 1e6
-    ax.axvspan(t0, t0 + float(hit_row.duration) * 1e6, color="tab:blue", alpha=0.12,
-               label=f"aekit hit: {float(hit_row.duration) * 1e6:.0f} µs")
-    ax.set_xlabel("time after the hardware trigger [µs]")
-    ax.set_ylabel("voltage at the preamp input [mV]")
-    ax.set_title("Vallen steel plate (pencil-lead break): transient and the hit aekit detects")
-    ax.legend(loc="upper right", fontsize=8)
+def _save_figure(fig, path: Path, dpi: int = 110) -> None:
+    """Save a matplotlib Figure atomically (PNG, Agg canvas)."""
     with atomic_write(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=120)
-    plt.close(fig)
+        fig.savefig(tmp, format="png", dpi=dpi)
 
 
 def lab_part(folder: Path) -> tuple[Any, dict[str, Any]]:
@@ -162,8 +148,13 @@ def lab_part(folder: Path) -> tuple[Any, dict[str, Any]]:
                              settings={"channels": per_channel},
                              files=[str(vdir / "sample.tradb")])
     lab_cat.write(folder / "vallen_aekit_hits.parquet")
-    tr0 = rec.waveforms[0]
-    _waveform_figure(tr0, first.loc[tr0.stats.channel], folder / "vallen_waveform.png")
+    from aekit.plot.traces import plot_hit_waveforms
+
+    _save_figure(plot_hit_waveforms(
+        list(rec.waveforms), first,
+        "Vallen steel plate (pencil-lead breaks): every channel, its threshold and the first hit "
+        "aekit detects"),
+        folder / "vallen_waveform.png")
 
     # MISTRAS DTA: AEwin's PDT/HDT/HLT and threshold from the file's hardware setup.
     ddir = datasets.fetch("mistras-dta")
@@ -202,19 +193,22 @@ def lab_part(folder: Path) -> tuple[Any, dict[str, Any]]:
 def dem_part(folder: Path, n_particles: int, sensor: str, progress: bool) -> tuple[dict, dict]:
     """Run the paper's test on a reduced specimen into ``folder`` (as ``aekit simulate`` does).
 
-    The run folder is the one a user gets from ``aekit simulate --sensors paper --mtm``; the
-    catalogues are read back from it, so the demo shows exactly what is on disk.
+    The run folder is the one a user gets from ``aekit simulate --sensors paper --mtm``
+    (the same library call, :func:`dem.runfolder.run_to_folder`); the catalogues are read back
+    from it, so the demo shows exactly what is on disk.
     """
-    import argparse
-
     from aekit.catalogue import read_catalogue
-    from aekit.cli import simulate
 
-    args = argparse.Namespace(
-        preset="longmaxi-shale", particles=int(n_particles), seed=1, sensors="paper", mtm=True,
-        max_steps=None, max_strain=None, velocity=None, no_joints=False, threads=None,
-        resume=None, history_format="csv", quiet=not progress, output=str(folder))
-    simulate.run(args)
+    try:
+        from dem import run_to_folder
+    except ImportError:  # dem exports it from its run-folder module only
+        from dem.runfolder import run_to_folder
+    from dem import longmaxi_shale
+
+    scene = longmaxi_shale(n_particles=int(n_particles), seed=DEM_SEED, sensors=True, mtm=True,
+                           joints=True)
+    run_to_folder(scene, folder, progress=progress, threads=None, max_steps=None, resume=None,
+                  history_format="csv")
     run = json.loads((folder / "summary.json").read_text())
     history = pd.read_csv(folder / "history.csv")
     pvbm_all = read_catalogue(folder / "pvbm_hits.parquet")
@@ -237,7 +231,8 @@ def dem_part(folder: Path, n_particles: int, sensor: str, progress: bool) -> tup
 
 # -- 3. compare and report -------------------------------------------------------------------
 def run_demo(output: str | Path = "aekit-report", *, n_particles: int = DEFAULT_PARTICLES,
-             sensor: str = "d", dem: bool = True, progress: bool = True) -> DemoResult:
+             sensor: str = "d", dem: bool = True, progress: bool = True,
+             force: bool = False) -> DemoResult:
     """Run the whole demo into ``output``; see the module docstring.
 
     Parameters
@@ -252,6 +247,14 @@ def run_demo(output: str | Path = "aekit-report", *, n_particles: int = DEFAULT_
         Run the DEM part (``False``: lab part only).
     progress : bool
         Progress bars.
+    force : bool
+        Replace the report of an earlier demo in ``output`` (default: refuse).
+
+    Returns
+    -------
+    DemoResult
+        Also written: ``output/report.html`` (one self-contained file), ``README.md``,
+        ``summary.json`` and the ``lab/``, ``dem/`` and ``compare/`` folders.
     """
     from aekit.compare import compare
 
@@ -259,28 +262,45 @@ def run_demo(output: str | Path = "aekit-report", *, n_particles: int = DEFAULT_
     folder = Path(output)
     if folder.exists() and not folder.is_dir():
         raise ParameterError("output", str(folder), "must be a folder (or not exist yet)")
+    if not force and any((folder / f).exists() for f in ("summary.json", "report.html")):
+        raise ParameterError("output", str(folder), "holds an earlier demo report; give "
+                                                    "--force (force=True) to replace it")
     folder.mkdir(parents=True, exist_ok=True)
     result = DemoResult(folder=folder.resolve())
     lab_cat, lab_summary = lab_part(folder / "lab")
     result.summary["lab"] = lab_summary
     result.catalogues["lab"] = lab_cat
-    curves = {}
+    curves, history, comp = {}, None, None
     if dem:
         d, dem_summary = dem_part(folder / "dem", n_particles, sensor, progress)
         result.summary["dem"] = dem_summary
         result.catalogues.update(d["catalogues"])
-        curves = {name: d["history"] for name in d["catalogues"]}
+        history = d["history"]
+        curves = {name: history for name in d["catalogues"]}
     if len(result.catalogues) > 1:
         names = [n for n in result.catalogues if n != "lab"] + ["lab"]
         cats = {n: result.catalogues[n] for n in names}
         comp = compare(cats, curves=curves, x="normalised")
         comp.save(folder / "compare")
         result.summary["compare"] = _compare_summary(comp)
+    if history is not None:
+        from aekit.plot.compare import plot_stress_strain
+
+        _save_figure(plot_stress_strain(history, f"DEM specimen ({n_particles} discs): axial "
+                                                 "stress and cumulative cracks"),
+                     folder / "compare" / "stress_strain.png")
+    result.summary["settings"] = {"n_particles": int(n_particles), "seed": DEM_SEED,
+                                  "sensor": sensor, "dem": bool(dem),
+                                  "preset": "longmaxi-shale", "axis": "normalised"}
     result.summary["wall_s"] = time.perf_counter() - t_start
     with atomic_write(folder / "summary.json") as tmp:
         tmp.write_text(json.dumps(result.summary, indent=1, default=_json_default))
     with atomic_write(folder / "README.md") as tmp:
         tmp.write_text(_readme(result))
+    from aekit.report import demo_html
+
+    with atomic_write(folder / "report.html") as tmp:
+        tmp.write_text(demo_html(result, comp, history), encoding="utf-8")
     return result
 
 
@@ -324,8 +344,10 @@ def _readme(result: DemoResult) -> str:
         "feature by feature), `vallen_waveform.png`, the hit catalogues (Parquet).",
         "- `dem/`: the DEM run (history, cracks, stress-strain PNG, sensor traces, PVBM hits of "
         "all nine sensors, MTM events, checkpoint).",
-        "- `compare/`: `report.md` with the side-by-side figures and metrics of the PVBM, MTM "
-        "and lab catalogues.", "",
+        "- `compare/`: `report.md` and `report.html` with the side-by-side figures and metrics "
+        "of the PVBM, MTM and lab catalogues, `stress_strain.png`.",
+        "- `report.html`: everything above in one self-contained file (figures embedded; opens "
+        "from disk in any browser).", "",
         "The lab recordings are pencil-lead breaks on a steel plate and hits of an AEwin "
         "system, not a rock compression test: they have no strain axis, so the comparison "
         "runs on time normalised to each record's end (DEM: to the peak stress).", ""]

@@ -56,18 +56,68 @@ def test_figures_have_labels_with_units_and_legends(comp):
             assert ax.get_legend() is not None, (name, ax.get_title())
             assert ax.get_title(loc="left")
         assert any(ax.get_xlabel() == "axial strain [%]" for ax in axes), name
-        if name != "cumulative":  # one panel per catalogue, each with stress on a twin axis
+        assert all(ax.get_ylabel() == "axial stress [MPa]" for ax in stress_axes)
+        # one stress range on every panel
+        assert len({ax.get_ylim() for ax in stress_axes}) == 1, name
+        if name in ("hits", "bvalue"):  # one panel per catalogue, each with stress
             assert len(main_axes) == 3 and len(stress_axes) == 3
-            assert all(ax.get_ylabel() == "axial stress [MPa]" for ax in stress_axes)
-    # the energy panels carry the catalogue's unit; the energy axis is logarithmic
+            assert len({ax.get_ylim() for ax in main_axes}) == 1, name  # shared y-range
+    # energy: one panel per unit; PVBM (kinetic) and MTM (radiated), both J, on one axis
     energy_axes = [ax for ax in figs["energy"].get_axes() if "energy" in ax.get_ylabel()]
     assert [ax.get_ylabel() for ax in energy_axes] == [
-        "cumulative energy [eu]", "cumulative energy [J]", "cumulative energy [J]"]
+        "cumulative energy [eu]", "cumulative energy [J]"]
     assert all(ax.get_yscale() == "log" for ax in energy_axes)
+    labels = [t.get_text() for t in energy_axes[1].get_legend().get_texts()]
+    assert "pvbm: kinetic energy" in labels and "mtm: radiated energy" in labels
+    assert "never divided" in energy_axes[1].get_title(loc="left")
     # the bars are the histogram of the data table: heights sum to the number of rows
     hits_ax = [ax for ax in figs["hits"].get_axes() if ax.get_ylabel() == "hits per bin [-]"][0]
     (bars,) = hits_ax.containers
     assert sum(p.get_height() for p in bars) == comp.metrics.loc["lab", "n_total"] == 300
+    # the bin width is stated: 50 bins over 0..0.6 % strain (the curve runs to t = 60 s)
+    assert "bin width 0.012 %" in figs["hits"]._suptitle.get_text()
+
+
+def test_cumulative_figure_spans_the_whole_loading_with_stress(comp):
+    fig = comp.figures["cumulative"]
+    hits_ax = fig.get_axes()[0]
+    lo, hi = hits_ax.get_xlim()
+    # from the start of loading (0) to the end of the curve (0.6 % strain), not the first hit
+    assert lo <= 0.0 and hi >= 0.6 and min(comp.positions["lab"]) * 100 > 0.05
+    stress = [ax for ax in fig.get_axes() if ax.get_ylabel() == "axial stress [MPa]"]
+    assert len(stress) == 2
+    (line,) = stress[0].get_lines()  # the three catalogues share one curve: drawn once
+    np.testing.assert_allclose(line.get_ydata(), _history().stress / 1e6)
+    np.testing.assert_allclose(line.get_xdata(), _history().strain * 100)
+
+
+def test_bvalue_points_sit_at_their_windows_midpoint(comp):
+    """x_first / x_last are the strain of the first / last row of each window, found here
+    from the window's row positions in the time-sorted catalogue."""
+    for name in comp.names:
+        b = comp.bvalues[name]
+        cat = comp.catalogues[name].sort_values("time", kind="stable")
+        s = cat["strain"].to_numpy()
+        np.testing.assert_allclose(b["x_first"], s[b["start"]], rtol=1e-12)
+        np.testing.assert_allclose(b["x_last"], s[b["stop"] - 1], rtol=1e-12)
+        np.testing.assert_allclose(b["x"], (b["x_first"] + b["x_last"]) / 2, rtol=1e-12)
+    win = comp.data["bvalue"].query("series == 'window'")
+    assert len(win) == sum(len(b) for b in comp.bvalues.values())
+    ax = [a for a in comp.figures["bvalue"].get_axes() if a.get_ylabel() == "b-value [-]"][0]
+    assert any("midpoint" in t.get_text() for t in ax.get_legend().get_texts())
+
+
+def test_a_catalogue_without_a_curve_gets_no_stage_shading():
+    cats = _cats()
+    h = _history()
+    comp = compare(cats, curves={"pvbm": h, "mtm": h}, x="normalised", bvalue=False)
+    fig = comp.figures["hits"]
+    panels = [ax for ax in fig.get_axes() if ax.get_ylabel() == "hits per bin [-]"]
+    legend = {ax.get_title(loc="left").split(" ")[0]: [t.get_text() for t in
+                                                       ax.get_legend().get_texts()]
+              for ax in panels}
+    assert "peak stage" not in legend["lab"] and "peak stage" in legend["pvbm"]
+    assert any(t.startswith("end of record") for t in legend["lab"])
 
 
 def test_figure_data_are_what_the_metrics_say(comp):

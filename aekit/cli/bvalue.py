@@ -15,6 +15,13 @@ from pathlib import Path
 
 import pandas as pd
 
+from aekit.cli._options import (
+    add_channel_option,
+    add_force_option,
+    forward_warnings,
+    guard_output,
+    select_channels,
+)
 from aekit.errors import ParameterError
 
 __all__ = ["register", "run"]
@@ -84,7 +91,9 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--unbiased", action="store_true", help="(n-1)/n small-sample correction")
     p.add_argument("--n-boot", type=int, default=200, help="bootstrap resamples")
     p.add_argument("--seed", type=int, default=0, help="bootstrap seed")
+    add_channel_option(p)
     p.add_argument("-o", "--output", default=None, help="write the table here (.csv or .parquet)")
+    add_force_option(p)
     p.add_argument("--quiet", action="store_true", help="do not print the table")
     p.set_defaults(func=run)
     return p
@@ -111,12 +120,32 @@ def _write(table: pd.DataFrame, path: Path) -> None:
             out.to_parquet(tmp, index=False)
 
 
+def _empty_reason(table: pd.DataFrame, cat: pd.DataFrame, window: float | None,
+                  by: str) -> str:
+    """Why the table has no b-value at all ("" when it has one)."""
+    if len(table) and "b" in table.columns and table["b"].notna().any():
+        return ""
+    if not len(table):
+        if window is not None and by == "hits":
+            return (f"empty table: the catalogue has {len(cat)} row(s), fewer than one window "
+                    f"of {window} hits")
+        if window is not None and by in cat.columns and len(cat):
+            span = pd.to_numeric(cat[by], errors="coerce")
+            return (f"empty table: no window of {window:g} in {by} fits the catalogue's "
+                    f"{by} range {span.min():.6g} to {span.max():.6g}")
+        return f"empty table: the catalogue has {len(cat)} row(s)"
+    reasons = sorted({str(r) for r in table.get("reason", pd.Series(dtype=str)) if str(r)})
+    return "no window gave a b-value" + (f" ({'; '.join(reasons[:3])})" if reasons else "")
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``aekit bvalue`` with parsed arguments; returns the exit status."""
     from aekit.stats import bvalue
 
     path = Path(args.catalogue)
-    cat = _read(path)
+    if args.output:
+        guard_output([Path(args.output)], args.force)
+    cat = select_channels(_read(path), args.channel, str(path))
     step = args.step
     if step is None:
         step = 1 if args.by == "hits" or args.window is None else args.window
@@ -128,19 +157,25 @@ def run(args: argparse.Namespace) -> int:
         if step != int(step):
             raise ParameterError("step", step, "a step of hits is an integer")
         step = int(step)
-    table = bvalue(cat, method=args.method, window=window, step=step, by=args.by, mc=args.mc,
+    table = forward_warnings("bvalue", lambda: bvalue(
+                   cat, method=args.method, window=window, step=step, by=args.by, mc=args.mc,
                    delta_m=args.delta_m, uncertainty=args.uncertainty, dmc=args.dmc,
                    mmax=args.mmax, lsq_bins=args.lsq_bins, fmd_bin=args.fmd_bin,
                    saturation_db=args.saturation_db, alpha1=args.alpha[0],
                    alpha2=args.alpha[1], unbiased=args.unbiased, n_boot=args.n_boot,
                    seed=args.seed, mc_per_window=args.mc_per_window,
-                   mc_options={"correction": args.mc_correction} if args.mc == "maxc" else None)
+                   mc_options={"correction": args.mc_correction} if args.mc == "maxc" else None))
+    why = _empty_reason(table, cat, window, args.by)
+    if why:
+        print(f"aekit bvalue: warning: {why}", file=sys.stderr)
     if not args.quiet:
         a = table.attrs
         mc_text = f"{a['mc']:.6g}" if isinstance(a["mc"], float) else str(a["mc"])
+        chans = f" channels={','.join(cat.attrs['channels_selected'])}" \
+            if cat.attrs.get("channels_selected") else ""
         print(f"# aekit bvalue {path.name}: method={a['method']} delta_m={a['delta_m']:g} "
               f"mc={mc_text} window={a['window']} by={a['by']} "
-              f"uncertainty={a['uncertainty']} windows={len(table)}")
+              f"uncertainty={a['uncertainty']} windows={len(table)} rows={len(cat)}{chans}")
         with pd.option_context("display.max_rows", 20, "display.width", 120):
             print(table.to_string(max_rows=20, float_format=lambda v: f"{v:.6g}"))
     if args.output:

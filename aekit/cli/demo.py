@@ -27,6 +27,8 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--sensor", default="d", help="PVBM sensor to compare (a-i; default d)")
     p.add_argument("--no-dem", action="store_true", help="lab part only")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.add_argument("--force", action="store_true",
+                   help="replace the report of an earlier demo in the output folder")
     p.set_defaults(func=run)
     return p
 
@@ -37,6 +39,6 @@ def run(args: argparse.Namespace) -> int:
 
     n = PAPER_PARTICLES if args.full else args.particles
     res = run_demo(args.output, n_particles=n, sensor=args.sensor, dem=not args.no_dem,
-                   progress=not args.quiet)
+                   progress=not args.quiet, force=args.force)
     print("\n".join(res.lines()))
     return 0
