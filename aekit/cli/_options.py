@@ -75,7 +75,8 @@ def guard_output(paths: Iterable[Path], force: bool, option: str = "--output") -
     existing = [p for p in paths if p.exists()]
     if existing:
         raise ParameterError(option, str(existing[0]),
-                             "exists; give --force to replace it (or choose another output)")
+                             f"{existing[0].name} exists; give --force to replace it (or "
+                             "choose another output)")
 
 
 def forward_warnings(command: str, func: Callable[[], Any]) -> Any:
