@@ -36,7 +36,8 @@ def test_report_folder_is_complete(report):
                 "lab/mistras_hardware_vs_aekit.csv", "lab/vallen_waveform.png",
                 "dem/history.csv", "dem/stress_strain.png", "dem/pvbm_hits.parquet",
                 "dem/mtm_events.parquet", "compare/report.md", "compare/metrics.csv",
-                "compare/hits.png", "compare/energy.png", "compare/bvalue.png"):
+                "compare/hits.png", "compare/energy.png", "compare/bvalue.png",
+                "compare/report.html", "compare/stress_strain.png", "report.html"):
         assert (report / rel).is_file(), rel
     for png in report.rglob("*.png"):
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -70,13 +71,20 @@ def test_dem_part_is_the_run_folder(report, capsys):
     assert s["dem"]["pvbm_hits"] == int((pv.channel == "d").sum()) > 0
     assert sorted(set(pv.channel)) == list("abcdefghi")
     assert s["dem"]["mtm_events"] == len(mtm) > 0
-    # energies of the two DEM views are both J, so their ratio is reported; the paper finds
-    # PVBM a few per cent of MTM: demand the same order of magnitude (0.1 % to 100 %)
+    # the two DEM views' energies are both J but of different kinds (PVBM: kinetic energy of
+    # the monitored particle; MTM: radiated energy from Mw): never divided, each total is the
+    # sum of its file. The paper finds PVBM a few per cent of MTM: the totals are of the same
+    # order of magnitude (0.1 % to 100 %)
     m = pd.read_csv(report / "compare" / "pairs.csv")
     pair = m[m.iloc[:, 0].astype(str) == "pvbm-d/mtm"].iloc[0]
+    assert math.isnan(pair.energy_ratio)
+    assert pair.energy_note == "not comparable: kinetic vs radiated energy"
+    metrics = pd.read_csv(report / "compare" / "metrics.csv", index_col="catalogue")
     e_pv = pv[pv.channel == "d"].energy.sum()
-    assert pair.energy_ratio == pytest.approx(e_pv / mtm.energy.sum(), rel=1e-9)
-    assert 1e-3 < pair.energy_ratio < 1.0
+    assert metrics.loc["pvbm-d", "energy_total"] == pytest.approx(e_pv, rel=1e-9)
+    assert metrics.loc["mtm", "energy_total"] == pytest.approx(mtm.energy.sum(), rel=1e-9)
+    assert list(metrics.energy_kind) == ["kinetic", "radiated", "electrical"]
+    assert 1e-3 < e_pv / mtm.energy.sum() < 1.0
     # lab energies are eu, DEM energies J: never divided
     lab = m[m.iloc[:, 0].astype(str) == "pvbm-d/lab"].iloc[0]
     assert math.isnan(lab.energy_ratio) and "not comparable" in lab.energy_note
@@ -105,3 +113,24 @@ def test_nine_sensors_tell_the_same_story_as_mtm(report):
         assert len(g) >= 5, ch
         assert 0.9 < np.median(g.strain) / peak < 1.3, ch
         assert g.strain.min() > 0.5 * peak, ch
+
+
+def test_report_html_is_self_contained_and_loads(report):
+    import re
+
+    text = (report / "report.html").read_text(encoding="utf-8")
+    # waveform, stress-strain and the four comparison figures, all embedded
+    assert len(re.findall(r'src="data:image/png;base64,', text)) == 6
+    assert not re.search(r'(src|href)="(?!data:)', text) and "<script" not in text
+    import headless_chromium as hc
+
+    if not hc.available():
+        pytest.skip("no chromium")
+    check = hc.load_report(report / "report.html")
+    assert check["images"] == 6 and check["broken"] == [] and check["resources"] == []
+
+
+def test_demo_refuses_to_overwrite_without_force(report, capsys):
+    assert main(["demo", "-o", str(report), "--no-dem", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "--force" in err and len(err.strip().splitlines()) == 1
