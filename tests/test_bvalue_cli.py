@@ -109,3 +109,53 @@ def test_cli_mc_per_window(hits, tmp_path, capsys):
     np.testing.assert_allclose(table.b.to_numpy(), api.b.to_numpy(), rtol=1e-15)
     # a pure GR sample from 45 dB: the mode is the lowest bin, so Mc = 2.25 + 0.05
     assert (table.mc >= 2.3 - 1e-12).all() and (table.mc <= 2.5).all()
+
+
+def test_cli_says_why_a_table_is_empty(hits, tmp_path, capsys):
+    path, cat = hits
+    assert main(["bvalue", str(path), "--window", str(len(cat) + 1), "--quiet"]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"aekit bvalue: warning: empty table: the catalogue has {len(cat)} row(s), "
+                   f"fewer than one window of {len(cat) + 1} hits"]
+    # a table with b-values gets no such line
+    assert main(["bvalue", str(path), "--window", "100", "--quiet"]) == 0
+    assert capsys.readouterr().err == ""
+
+
+def test_cli_shows_the_library_warnings(hits, monkeypatch, capsys):
+    """Whatever the estimator warns about (e.g. a small n) reaches the user, once, on stderr."""
+    import warnings
+
+    import aekit.stats
+
+    real = aekit.stats.bvalue
+
+    def warning_bvalue(*a, **k):
+        warnings.warn("only 4 events: b is unreliable below 50", UserWarning)
+        warnings.warn("only 4 events: b is unreliable below 50", UserWarning)
+        return real(*a, **k)
+
+    monkeypatch.setattr(aekit.stats, "bvalue", warning_bvalue)
+    path, _ = hits
+    assert main(["bvalue", str(path), "--quiet"]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["aekit bvalue: warning: only 4 events: b is unreliable below 50"]
+
+
+def test_cli_channel_filter_keeps_only_that_channel(tmp_path, capsys):
+    rng = np.random.default_rng(9)
+    n = 400
+    a_db = 45.0 + rng.geometric(1 - 10 ** (-0.05), n) - 1
+    ch = np.where(np.arange(n) % 4 == 0, "d", "a")
+    cat = make_catalogue({"time": np.arange(n) * 0.01, "amplitude_db": a_db, "channel": ch},
+                         source="pvbm")
+    path = tmp_path / "pv.csv"
+    cat.write(path)
+    out = tmp_path / "b.csv"
+    assert main(["bvalue", str(path), "--sensor", "d", "--delta-m", "0.05", "--quiet",
+                 "-o", str(out)]) == 0
+    table = pd.read_csv(out)
+    m_d = a_db[ch == "d"] / 20
+    assert int(table["n"].iloc[0]) == len(m_d) == 100
+    # the default estimator (Tinti-Mulargia, mc = the smallest magnitude) on sensor d alone
+    assert float(table["b"].iloc[0]) == pytest.approx(nv.tm(m_d, m_d.min(), 0.05), rel=1e-9)

@@ -335,6 +335,26 @@ def test_read_curve_converts_units(tmp_path):
         read_curve(tmp_path / "missing.csv")
 
 
+def test_read_curve_takes_a_dem_history_as_it_is(tmp_path):
+    """A run folder's history.csv: stress_top/stress_bottom/cracks are quantities, not units."""
+    p = tmp_path / "history.csv"
+    p.write_text("step,time,strain,stress,stress_top,stress_bottom,cracks\n"
+                 "0,0.0,0.0,0.0,0.0,0.0,0\n100,1e-5,1e-4,2e6,2.2e6,1.8e6,3\n")
+    c = read_curve(p)
+    assert list(c.columns) == ["time", "stress", "strain"]
+    assert c["stress"].tolist() == [0.0, 2e6] and c["strain"].tolist() == [0.0, 1e-4]
+    # the Parquet twin gives the same curve
+    pd.read_csv(p).to_parquet(tmp_path / "history.parquet")
+    pd.testing.assert_frame_equal(read_curve(tmp_path / "history.parquet"), c)
+    # a known unit after the underscore is still a unit; two columns for one quantity are not
+    (tmp_path / "kpa.csv").write_text("time_ms,stress_kPa\n0,0\n1000,5\n")
+    k = read_curve(tmp_path / "kpa.csv")
+    assert k["time"].tolist() == [0.0, 1.0] and k["stress"].tolist() == [0.0, 5e3]
+    with pytest.raises(FormatError, match="both stress"):
+        (tmp_path / "two.csv").write_text("time,stress,stress [MPa]\n0,0,0\n1,1,1\n")
+        read_curve(tmp_path / "two.csv")
+
+
 def test_bad_input_raises_parameter_errors_naming_the_problem():
     cat = _cat([1.0, 2.0])
     with pytest.raises(ParameterError, match="'x'"):

@@ -194,6 +194,32 @@ def test_cli_writes_the_report_folder(tmp_path, capsys):
     assert str(tmp_path / "lab.parquet") in (out / "report.md").read_text()
 
 
+def test_cli_figure_format_dpi_and_a_run_folder_history(tmp_path, capsys):
+    _write_inputs(tmp_path)
+    h = _history()
+    # a run folder's history.csv has more columns than the curve needs
+    h.assign(stress_top=h.stress * 1.01, stress_bottom=h.stress * 0.99,
+             cracks=np.arange(len(h))).to_csv(tmp_path / "history.csv", index=False)
+    out = tmp_path / "svg"
+    assert main(["compare", str(tmp_path / "pvbm.parquet"), str(tmp_path / "mtm.parquet"),
+                 "--names", "pvbm", "mtm", "--curve", f"pvbm={tmp_path / 'history.csv'}",
+                 "--curve", f"mtm={tmp_path / 'history.csv'}", "--no-bvalue",
+                 "--format", "svg", "--dpi", "40", "-o", str(out)]) == 0
+    svg = (out / "hits.svg").read_text()
+    assert svg.lstrip().startswith("<?xml") and "<svg" in svg
+    assert not list(out.glob("*.png")) and "![hits](hits.svg)" in (out / "report.md").read_text()
+    metrics = pd.read_csv(out / "metrics.csv", index_col="catalogue")
+    assert metrics.loc["pvbm", "peak_stress"] == pytest.approx(150e6)
+    # the HTML embeds PNGs at the chosen dpi: a 10 in wide figure is 400 px wide
+    import base64
+    import struct
+
+    first = re.search(r'src="data:image/png;base64,([A-Za-z0-9+/=]+)"',
+                      (out / "report.html").read_text()).group(1)
+    width = struct.unpack(">I", base64.b64decode(first)[16:20])[0]
+    assert width == 400
+
+
 @pytest.mark.parametrize("args, fragment", [
     (["{d}/missing.parquet"], "missing.parquet"),
     (["{d}/lab.parquet", "--names", "a", "b"], "--names"),
