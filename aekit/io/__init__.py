@@ -111,6 +111,8 @@ def detect_format(path: str | os.PathLike) -> str:
         return "npz"
     if head.startswith(b"PAR1") or head.startswith(b"# aekit-catalogue "):
         return "catalogue"
+    if p.with_name(p.name + ".json").is_file():  # a catalogue CSV beside its metadata sidecar
+        return "catalogue"
     if _is_text(head):  # before the DTA check: DTA files always hold NUL bytes
         if head.lstrip().upper().startswith((b"TIMESERIES", b"GSE2")):
             return "obspy"  # ObsPy's ASCII formats
