@@ -238,10 +238,16 @@ def img_tag(png: bytes, alt: str) -> str:
     return f'<img src="data:image/png;base64,{data}" alt="{html.escape(alt)}">'
 
 
+#: Input files up to this size get their SHA-256 in the provenance table.
+MAX_HASH_BYTES = 256 * 2**20
+
+
 def _file_row(f: str) -> list[Any]:
     p = Path(f)
     if not p.is_file():
         return [f, "–", "(not found now)"]
+    if p.stat().st_size > MAX_HASH_BYTES:
+        return [f, p.stat().st_size, f"(not hashed: over {MAX_HASH_BYTES // 2**20} MiB)"]
     h = hashlib.sha256()
     with open(p, "rb") as fh:
         for chunk in iter(lambda: fh.read(1 << 20), b""):
