@@ -169,7 +169,7 @@ class Comparison:
         return report
 
     def to_markdown(self, format: str = "png") -> str:
-        """The Markdown report (as written by :meth:`save`; figures linked as ``<name>.<format>``)."""
+        """The Markdown report (as written by :meth:`save`; figures linked as ``name.format``)."""
         from aekit.compare.report import to_markdown
 
         return to_markdown(self, format)
