@@ -101,6 +101,8 @@ PAIR_MEANINGS: dict[str, str] = {
 def _fmt(v: Any) -> str:
     if v is None:
         return ""
+    if isinstance(v, (bool, np.bool_)):
+        return "yes" if v else "no"
     if isinstance(v, (float, np.floating)):
         if not math.isfinite(float(v)):
             return "–"
@@ -218,7 +220,8 @@ def _html_table(header: list[str], rows: list[list[Any]]) -> str:
     for r in rows:
         cells = []
         for v in r:
-            num = isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+            num = isinstance(v, (int, float, np.integer, np.floating)) and \
+                not isinstance(v, (bool, np.bool_))
             cells.append(f'<td class="num">{_h(v)}</td>' if num else f"<td>{_h(v)}</td>")
         out.append("<tr>" + "".join(cells) + "</tr>")
     out.append("</table>")
@@ -300,13 +303,16 @@ def comparison_sections(comp, dpi: int = 110, level: int = 2) -> list[str]:
                     [[c, *[comp.pairs.loc[p, c] for p in comp.pairs.index],
                       PAIR_MEANINGS.get(c, "")] for c in comp.pairs.columns
                      if c not in ("a", "b")])]
+    shown = dict(s)
+    if shown.get("bvalue_step") is None:
+        shown["bvalue_step"] = f"{max(1, int(s['bvalue_window']) // 5)} (window // 5)"
     out += [f"<{h}>Settings</{h}>", _html_table(["setting", "value"],
-                                                 [[k, v] for k, v in s.items()])]
+                                                 [[k, v] for k, v in shown.items()])]
     out += [f"<{h}>Definitions</{h}>", "<ul>",
             *[f"<li>{html.escape(d).replace('`', '')}</li>" for d in _definitions(comp)],
             "</ul>"]
     files = sorted({f for info in comp.sources.values() for f in info.get("files", [])})
-    out += [f"<{h}>Provenance</{h}>", _html_table(["", ""], provenance_rows())]
+    out += [f"<{h}>Provenance</{h}>", _html_table(["item", "value"], provenance_rows())]
     if files:
         out += ["<p>Input files:</p>",
                 _html_table(["file", "bytes", "SHA-256"], [_file_row(f) for f in files])]
