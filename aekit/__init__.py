@@ -21,6 +21,7 @@ from aekit.catalogue import Catalogue, make_catalogue, read_catalogue
 from aekit.compare import compare  # eager: the function shadows its module's name
 from aekit.core import Stats, Stream, Trace
 from aekit.errors import AEKitError, FormatError, ParameterError
+from aekit.locate import locate  # eager: the function shadows its package's name
 
 __version__ = "0.1.0"
 
@@ -33,7 +34,7 @@ _LAZY = {
 }
 
 __all__ = ["Trace", "Stats", "Stream", "Catalogue", "make_catalogue", "read_catalogue",
-           "AEKitError", "FormatError", "ParameterError", "compare", "__version__", *_LAZY]
+           "AEKitError", "FormatError", "ParameterError", "compare", "locate", "__version__", *_LAZY]
 
 
 def __getattr__(name: str) -> Any:
