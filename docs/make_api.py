@@ -12,7 +12,7 @@ from pathlib import Path
 
 # (section title, module, names); names None = the module's __all__
 SECTIONS = [
-    ("Top level", "aekit", ["read", "detect", "HitDetector", "bvalue", "compare"]),
+    ("Top level", "aekit", ["read", "detect", "HitDetector", "bvalue", "compare", "locate"]),
     ("Core types", "aekit.core", ["Trace", "Stats", "Stream"]),
     ("Catalogue", "aekit.catalogue", ["Catalogue", "make_catalogue", "read_catalogue", "COLUMNS"]),
     ("Readers", "aekit.io", None),
@@ -21,6 +21,8 @@ SECTIONS = [
     ("b-value statistics", "aekit.stats", None),
     ("Comparison", "aekit.compare", ["compare", "Comparison", "read_curve", "ks_distance",
                                      "spearman_on_grid", "stage_masks", "onset", "last_drop"]),
+    ("Source location", "aekit.locate", None),
+    ("Source location: DEM sensors", "aekit.locate.pvbm", None),
     ("Errors", "aekit.errors", None),
     ("DEM", "dem", None),
     ("DEM: PVBM", "dem.pvbm", None),
