@@ -167,8 +167,8 @@ def main() -> None:
                             and thr == 0.01 and len(ev)):
                         plot_locations(ev, arr, out / "located_events.png", mtm=mtm,
                                        max_ellipse=0.02,
-                                       title=f"{label_run}: nine PVBM sensors, |v| >= {thr} m/s,"
-                                             f" AIC; {len(ev)} events, {len(mtm)} MTM")
+                                       title=f"{label_run}\nnine PVBM sensors, |v| >= {thr} m/s,"
+                                             f" AIC: {len(ev)} located, {len(mtm)} MTM events")
                         ev_w = pd.DataFrame(ev).drop(columns=["channels"])
                         with atomic_write(out / "located_events.csv") as tmp:
                             ev_w.to_csv(tmp, index=False, float_format="%.6g")
