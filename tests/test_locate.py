@@ -322,3 +322,35 @@ def test_bad_parameters_raise_aekit_errors():
         aekit.locate(hits, arr, "fast")
     with pytest.raises(ParameterError):
         SensorArray.from_mapping({"1": (0, 0), "2": (1, 1, 1)})
+
+
+def test_empty_and_unpickable_hits():
+    arr, vel = _plate(), Velocity(V)
+    empty = make_catalogue({"time": np.zeros(0), "channel": np.zeros(0, dtype=object)},
+                           source="detected")
+    ev = aekit.locate(empty, arr, vel)
+    assert len(ev) == 0 and {"x", "y", "residual", "outside"} <= set(ev.columns)
+    # a hit whose arrival could not be picked (NaN) stays unassociated; the rest still locate
+    hits = _hits((0.1, 0.2), arr, vel)
+    hits["arrival"] = hits["time"]
+    hits.loc[3, "arrival"] = np.nan
+    ev, assoc = aekit.locate(hits, arr, vel, return_hits=True)
+    assert len(ev) == 1 and int(ev.n_picks[0]) == 7 and assoc["event"].isna().sum() == 1
+    assert math.hypot(ev.x[0] - 0.1, ev.y[0] - 0.2) < 1e-6
+
+
+def test_pick_hits_on_records_per_hit():
+    """Waveforms as one record per hit (as a tradb): each hit is picked on the record holding it."""
+    from aekit.core import Trace
+
+    fs = 2e6
+    recs, times = [], []
+    for k, (start, onset) in enumerate(((0.010, 300.4), (0.020, 250.7))):
+        x = _burst(n=800, onset=onset, snr=300.0, seed=10 + k) * 1e-3
+        recs.append(Trace(x, sampling_rate=fs, channel="1", starttime=start))
+        times.append(start + (onset + 2) / fs)          # a crossing 2 samples after the onset
+    hits = make_catalogue({"time": times + [0.5], "channel": ["1", "1", "1"]}, source="detected")
+    out = pick_hits(hits, recs, "aic")
+    np.testing.assert_allclose(out["arrival"].to_numpy()[:2],
+                               [0.010 + 300.4 / fs, 0.020 + 250.7 / fs], atol=1.0 / fs)
+    assert math.isnan(out["arrival"].iloc[2])            # no record holds t = 0.5 s

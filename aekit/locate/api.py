@@ -42,14 +42,27 @@ def _velocity(velocity: Any) -> Velocity:
     raise ParameterError("velocity", velocity, "give a speed in m/s or an aekit.locate.Velocity")
 
 
-def _trace_for(stream: Any) -> dict[str, Any]:
-    out = {}
+def _trace_index(stream: Any) -> dict[str, tuple[list[float], list[Any]]]:
+    """Channel -> (start times, traces) sorted by start: continuous traces or hit records."""
+    out: dict[str, list[tuple[float, Any]]] = {}
     for tr in stream:
-        ch = str(tr.stats.channel)
-        if ch in out:
-            raise ParameterError("waveforms", ch, "two traces of one channel; pass one each")
-        out[ch] = tr
-    return out
+        out.setdefault(str(tr.stats.channel), []).append((float(tr.stats.starttime), tr))
+    return {ch: ([t for t, _ in sorted(v, key=lambda p: p[0])],
+                 [tr for _, tr in sorted(v, key=lambda p: p[0])]) for ch, v in out.items()}
+
+
+def _trace_at(index: dict, channel: str, time: float) -> Any:
+    """The trace of ``channel`` that holds ``time`` (the latest one starting before it)."""
+    import bisect
+
+    if channel not in index:
+        raise ParameterError("waveforms", channel, "no trace for this channel")
+    starts, traces = index[channel]
+    k = bisect.bisect_right(starts, time) - 1
+    if k < 0:
+        return None
+    tr = traces[k]
+    return tr if time <= float(tr.stats.endtime) else None
 
 
 def pick_hits(hits: pd.DataFrame, waveforms: Any = None, method: str = "aic", *,
@@ -63,8 +76,9 @@ def pick_hits(hits: pd.DataFrame, waveforms: Any = None, method: str = "aic", *,
         With ``channel`` and ``time`` (the detector's first threshold crossing), and a
         ``waveform`` column (``detect(..., keep_waveforms=True)``) when ``waveforms`` is None.
     waveforms : Stream or sequence of Trace, optional
-        Continuous traces, one per channel (e.g. DEM sensor traces); the window is taken around
-        each hit's threshold crossing.
+        Continuous traces (e.g. DEM sensor traces) or one record per hit (a Vallen tradb): for
+        each hit the trace of its channel that holds its time; the window is taken around the
+        threshold crossing. Hits without such a trace keep a NaN arrival.
     method : {"aic", "hinkley", "threshold"}
     pre, post : int
         Samples before and after the threshold crossing in the picking window. The window
@@ -90,7 +104,7 @@ def pick_hits(hits: pd.DataFrame, waveforms: Any = None, method: str = "aic", *,
         threshold = (getattr(hits, "attrs", {}).get("settings") or {}).get("threshold")
         if threshold is None:
             raise ParameterError("threshold", None, "the threshold picker needs a level")
-    traces = _trace_for(waveforms) if waveforms is not None else None
+    traces = _trace_index(waveforms) if waveforms is not None else None
     if traces is None and "waveform" not in hits.columns:
         raise ParameterError("waveforms", None,
                              "give traces, or hits detected with keep_waveforms=True")
@@ -99,9 +113,9 @@ def pick_hits(hits: pd.DataFrame, waveforms: Any = None, method: str = "aic", *,
     chans = hits["channel"].astype(str).to_numpy()
     for k in range(len(hits)):
         if traces is not None:
-            tr = traces.get(chans[k])
+            tr = _trace_at(traces, chans[k], times[k])
             if tr is None:
-                raise ParameterError("waveforms", chans[k], "no trace for this channel")
+                continue
             s = tr.stats
             i_cross = int(round((times[k] - s.origin_time) / s.delta)) - int(s.start_index)
             data = tr.data
