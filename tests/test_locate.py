@@ -354,3 +354,20 @@ def test_pick_hits_on_records_per_hit():
     np.testing.assert_allclose(out["arrival"].to_numpy()[:2],
                                [0.010 + 300.4 / fs, 0.020 + 250.7 / fs], atol=1.0 / fs)
     assert math.isnan(out["arrival"].iloc[2])            # no record holds t = 0.5 s
+
+
+def test_fit_ti_velocity_from_pencil_lead_breaks():
+    from aekit.locate import fit_ti_velocity
+
+    arr = _plate()
+    true = Velocity(5200.0, v_normal=3400.0)
+    rng = np.random.default_rng(8)
+    srcs = [(0.05, 0.05), (0.2, 0.1), (0.15, 0.27), (0.26, 0.2)]
+    picks = [dict(zip(arr.names, 0.01 * k + true.times(np.array(s), arr.positions)
+                      + rng.normal(0, 2e-8, len(arr)))) for k, s in enumerate(srcs)]
+    vel, sv, svn = fit_ti_velocity(srcs, picks, arr)
+    assert abs(vel.v - 5200.0) < 4 * sv and abs(vel.v_normal - 3400.0) < 4 * svn
+    assert sv < 20 and svn < 20
+    # the isotropic fit of the same picks lies between the two speeds
+    v_iso, _ = fit_velocity(srcs, picks, arr)
+    assert 3400.0 < v_iso < 5200.0

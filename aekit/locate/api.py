@@ -26,7 +26,7 @@ from aekit.locate.geometry import SensorArray, Velocity
 from aekit.locate.pickers import PICKERS, pick
 from aekit.locate.solver import TravelTimeGrid, solve_event
 
-__all__ = ["locate", "pick_hits", "fit_velocity", "EVENT_COLUMNS"]
+__all__ = ["locate", "pick_hits", "fit_velocity", "fit_ti_velocity", "EVENT_COLUMNS"]
 
 #: Columns of a located-event catalogue (``z`` and ``sigma_z`` only in 3D).
 EVENT_COLUMNS = ("time", "x", "y", "z", "residual", "n_picks", "sigma_x", "sigma_y", "sigma_z",
@@ -344,3 +344,80 @@ def fit_velocity(sources: npt.ArrayLike, picks: Sequence[Mapping[str, float]],
         cov = s2 * np.linalg.inv(A.T @ A)
         std = math.sqrt(cov[0, 0]) / slow ** 2
     return 1.0 / slow, std
+
+
+def fit_ti_velocity(sources: npt.ArrayLike, picks: Sequence[Mapping[str, float]],
+                    sensors: SensorArray | Mapping[str, Sequence[float]],
+                    normal: Sequence[float] | None = None
+                    ) -> tuple[Velocity, float, float]:
+    """Transversely isotropic (elliptical) speeds from known sources, e.g. pencil-lead breaks.
+
+    Fits ``(t_ij - t0_j)^2 = d_par^2 / v^2 + d_n^2 / v_normal^2`` (:class:`Velocity`) for the
+    speed along the bedding ``v``, across it ``v_normal`` and one origin time per source, by
+    nonlinear least squares on the arrival times from the isotropic fit
+    (:func:`fit_velocity`) as the start.
+
+    Parameters
+    ----------
+    sources, picks, sensors
+        As :func:`fit_velocity`; the sources should send rays both along and across the bedding.
+    normal : sequence of float, optional
+        Bedding normal (default: the last axis).
+
+    Returns
+    -------
+    velocity : Velocity
+    std_v, std_v_normal : float
+        Standard errors (m/s; NaN without redundancy).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> pos = {"1": (0, 0), "2": (0.1, 0), "3": (0, 0.1), "4": (0.1, 0.1)}
+    >>> true = Velocity(5000.0, v_normal=3000.0)
+    >>> src = [(0.02, 0.03), (0.07, 0.06)]
+    >>> arr = SensorArray.from_mapping(pos)
+    >>> picks = [dict(zip(arr.names, 1e-3 + true.times(np.array(s), arr.positions))) for s in src]
+    >>> vel, _, _ = fit_ti_velocity(src, picks, arr)
+    >>> round(vel.v), round(vel.v_normal)
+    (5000, 3000)
+    """
+    from scipy.optimize import least_squares
+
+    arr = sensors if isinstance(sensors, SensorArray) else SensorArray.from_mapping(sensors)
+    v0, _ = fit_velocity(sources, picks, arr)
+    src = np.atleast_2d(np.asarray(sources, float))
+    k = src.shape[0]
+    idx = [arr.index(list(pk)) for pk in picks]
+    tt = [np.array(list(pk.values()), float) for pk in picks]
+    if sum(t.size for t in tt) < 2 + k:
+        raise ParameterError("picks", sum(t.size for t in tt), "too few arrivals for a TI fit")
+    nrm = Velocity(1.0, 1.0, None if normal is None else tuple(normal))._n(arr.dim)
+    t0s = [float(np.min(t) - np.min(np.linalg.norm(arr.positions[i] - s, axis=1)) / v0)
+           for t, i, s in zip(tt, idx, src)]
+    scale = max(float(np.max(np.concatenate(tt)) - np.min(np.concatenate(tt))), 1e-12)
+
+    def resid(p):
+        vel = Velocity(float(p[0]), float(p[1]), tuple(nrm))
+        out = [t - p[2 + j] - vel.times(src[j], arr.positions[i])
+               for j, (t, i) in enumerate(zip(tt, idx))]
+        return np.concatenate(out) / scale
+
+    p0 = np.array([v0, v0, *t0s])
+    lo = np.r_[1e-3 * v0, 1e-3 * v0, np.full(k, -np.inf)]
+    hi = np.r_[1e3 * v0, 1e3 * v0, np.full(k, np.inf)]
+    sol = least_squares(resid, p0, bounds=(lo, hi), x_scale=np.r_[v0, v0, np.full(k, scale)])
+    if not sol.success:
+        raise ParameterError("picks", sol.message, "the TI fit did not converge")
+    n = sol.fun.size
+    dof = n - p0.size
+    sv = svn = math.nan
+    if dof > 0:
+        J = sol.jac * scale
+        s2 = float(((sol.fun * scale) ** 2).sum()) / dof
+        try:
+            cov = s2 * np.linalg.inv(J.T @ J)
+            sv, svn = math.sqrt(cov[0, 0]), math.sqrt(cov[1, 1])
+        except np.linalg.LinAlgError:
+            pass
+    return Velocity(float(sol.x[0]), float(sol.x[1]), tuple(float(c) for c in nrm)), sv, svn
