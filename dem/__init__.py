@@ -4,9 +4,12 @@ The public API:
 
 * :mod:`dem.scene`: the :class:`Scene` dataclasses;
 * :func:`dem.packing.generate_specimen` and :class:`dem.packing.ParticleSet`;
-* :class:`dem.engine.Simulation` (``run``, ``advance``, ``save``/``load``) and
-  :class:`dem.engine.RunResult`;
+* :class:`dem.stepper.Simulation` (``run``, ``advance``, ``save``/``load``) and
+  :class:`dem.result.RunResult`;
+* :func:`dem.runfolder.run_to_folder`, a run into a folder (what ``aekit simulate`` writes);
 * :func:`dem.presets.longmaxi_shale`, the source paper's test.
+
+The data flow and the parts: docs/architecture.md.
 
 Examples
 --------
@@ -16,12 +19,16 @@ Examples
 2000
 """
 
-from dem.engine import RunResult, Simulation, estimate_vs, young_modulus
 from dem.packing import ParticleSet, generate_specimen
 from dem.presets import longmaxi_shale, paper_sensors
+from dem.properties import estimate_vs, young_modulus
+from dem.result import RunResult
+from dem.runfolder import RunFolder, run_to_folder
+from dem.stepper import Simulation
 from dem.scene import (JointSet, Loading, Material, Recording, Scene, Sensor, Sensors, Specimen,
                        TimeStep)
 
 __all__ = ["Scene", "Specimen", "Material", "JointSet", "Loading", "Sensor", "Sensors",
            "Recording", "TimeStep", "ParticleSet", "generate_specimen", "Simulation",
-           "RunResult", "estimate_vs", "young_modulus", "longmaxi_shale", "paper_sensors"]
+           "RunResult", "estimate_vs", "young_modulus", "longmaxi_shale", "paper_sensors",
+           "run_to_folder", "RunFolder"]

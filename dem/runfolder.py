@@ -35,7 +35,9 @@ import numpy as np
 
 from aekit.errors import ParameterError
 from aekit.utils import atomic_write
-from dem.engine import RunResult, Simulation, young_modulus
+from dem.properties import young_modulus
+from dem.result import RunResult
+from dem.stepper import Simulation
 from dem.scene import Scene
 
 __all__ = ["RunFolder", "run_to_folder", "plot_stress_strain"]

@@ -277,6 +277,9 @@ class Recording:
     snapshot_every : int
         0: no snapshots; n > 0: positions, velocities, spins and the intact-bond count every n
         steps (``RunResult.snapshots``).
+    recorders : dict
+        Plug-in recorders by name, each with its options, e.g. ``{"kinetic": {"every": 200}}``
+        (:mod:`dem.recorders`; results in ``RunResult.records[name]``).
     """
 
     history_every: int = 100
@@ -284,6 +287,7 @@ class Recording:
     mtm_rule: str = "shared-particle"
     vs: float | None = None
     snapshot_every: int = 0
+    recorders: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def validate(self) -> None:
         if int(self.history_every) < 1:
@@ -293,6 +297,15 @@ class Recording:
         if self.mtm_rule not in ("shared-particle", "distance"):
             raise ParameterError("record.mtm_rule", self.mtm_rule,
                                  "must be 'shared-particle' or 'distance'")
+        if not isinstance(self.recorders, dict):
+            raise ParameterError("record.recorders", self.recorders,
+                                 "must be a mapping of recorder name -> options")
+        from dem.recorders import plugin
+        for name, options in self.recorders.items():
+            if not isinstance(options, dict):
+                raise ParameterError(f"record.recorders.{name}", options,
+                                     "options must be a mapping")
+            plugin(name).from_options(dict(options))
 
 
 @dataclass
@@ -346,8 +359,11 @@ class Scene:
         self.timestep.validate()
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain-dict form (JSON-able)."""
-        return dataclasses.asdict(self)
+        """Plain-dict form (JSON-able); ``record.recorders`` only when a plug-in is attached."""
+        d = dataclasses.asdict(self)
+        if not d["record"]["recorders"]:
+            del d["record"]["recorders"]
+        return d
 
     def to_json(self) -> str:
         """JSON text of :meth:`to_dict`."""
