@@ -57,6 +57,7 @@ def save(sim, path: str | Path, extra_meta: dict | None = None) -> Path:
             "dt_crit": sim.dt_crit, "skin": sim.state.skin, "n_bonds0": sim.state.n_bonds0,
             "particles_info": sim.particles_info, "stop_reason": sim.stop_reason,
             "wall_seconds": sim.wall_seconds, "step": sim.step, "recorders": recs,
+            "run_id": getattr(sim, "run_id", None),
             **(extra_meta or {})}
     with atomic_write(path) as tmp:
         with open(tmp, "wb") as fh:
@@ -103,6 +104,7 @@ def load(path: str | Path, threads: int | None = None, cls=None):
     sim.particles_info = meta["particles_info"]
     sim.stop_reason = meta["stop_reason"]
     sim.wall_seconds = meta["wall_seconds"]
+    sim.run_id = meta.get("run_id")
     for r in sim.recorders:
         pre = f"rec.{r.name}."
         part = {k[len(pre):]: v for k, v in arrays.items() if k.startswith(pre)}

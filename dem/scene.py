@@ -214,7 +214,12 @@ class Loading:
     min_peak_stress: float = 1e6
 
     def validate(self) -> None:
-        _pos("loading.velocity", self.velocity, allow_zero=True)
+        # with platens a zero (or negative, NaN) speed would never reach a stop rule
+        _pos("loading.velocity", self.velocity, allow_zero=not self.platens)
+        if self.max_steps is not None and int(self.max_steps) < 1:
+            raise ParameterError("loading.max_steps", self.max_steps, "must be >= 1")
+        if self.max_strain is not None:
+            _pos("loading.max_strain", self.max_strain)
         if self.post_peak_drop is not None and not 0.0 < self.post_peak_drop < 1.0:
             raise ParameterError("loading.post_peak_drop", self.post_peak_drop, "must be in (0, 1)")
 

@@ -83,6 +83,7 @@ class Simulation:
         self.threads = threads
         self.stop_reason = ""
         self.wall_seconds = 0.0
+        self.run_id: str | None = None  # set by a run folder (dem.manifest)
         self.recorders = _recorders.attach(scene)
         self._by_name = {r.name: r for r in self.recorders}
         self._by_slot = {r.slot: r for r in self.recorders if r.slot}
