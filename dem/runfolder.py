@@ -95,6 +95,11 @@ def _start(scene: Scene | None, out: Path, resume, threads, force: bool):
         rp = Path(resume)
         if rp.is_dir():
             rp = rp / "checkpoint.npz"
+        if not rp.exists():
+            raise ParameterError("resume", str(rp),
+                                 "no checkpoint to resume (the run stopped before its first "
+                                 "checkpoint; its manifest says 'running'): start it again "
+                                 "with force")
         meta = _ckpt.read_meta(rp)
         run_id = meta.get("run_id")
         claim_folder(out, run_id, force)
