@@ -266,3 +266,19 @@ def test_sigkill_at_any_moment_resumes_bit_identically_or_is_marked(tmp_path):
         outcomes.append("resumed")
     print("kill outcomes:", outcomes)
     assert "resumed" in outcomes, outcomes
+
+
+def test_progress_bar_ends_at_100_percent_and_says_when_it_compiles(monkeypatch, capsys):
+    import types
+
+    import dem.runloop as rl
+    from dem.stepper import Simulation
+    sim = Simulation(_quick())
+    sim.run(progress=True)
+    err = capsys.readouterr().err
+    assert "100%" in err.rsplit("\r", 1)[-1]  # the last state of the bar
+    # before numba has a compiled (or cached) kernel, the bar says so
+    monkeypatch.setattr(rl.K, "run_chunk", types.SimpleNamespace(signatures=[]))
+    bar = rl._Bar(True)
+    assert bar.bar.desc == "compiling (first use)"
+    bar.close()
