@@ -172,7 +172,10 @@ def run_loop(sim, *, max_steps: int | None, progress: bool, checkpoint: str | Pa
             signal.signal(signal.SIGINT, old_handler)
     if interrupted["flag"]:
         path = Path(checkpoint) if checkpoint is not None else Path("dem-checkpoint.npz")
-        sim.save(path)
+        if checkpoint is not None:
+            _save()
+        else:
+            sim.save(path)
         raise KeyboardInterrupt(f"DEM run interrupted at step {sim.step}; "
                                 f"checkpoint written to {path}")
     sim.stop_reason = _reason(sim, stop, capped)
