@@ -214,7 +214,12 @@ class Loading:
     min_peak_stress: float = 1e6
 
     def validate(self) -> None:
-        _pos("loading.velocity", self.velocity, allow_zero=True)
+        # with platens a zero (or negative, NaN) speed would never reach a stop rule
+        _pos("loading.velocity", self.velocity, allow_zero=not self.platens)
+        if self.max_steps is not None and int(self.max_steps) < 1:
+            raise ParameterError("loading.max_steps", self.max_steps, "must be >= 1")
+        if self.max_strain is not None:
+            _pos("loading.max_strain", self.max_strain)
         if self.post_peak_drop is not None and not 0.0 < self.post_peak_drop < 1.0:
             raise ParameterError("loading.post_peak_drop", self.post_peak_drop, "must be in (0, 1)")
 
@@ -277,6 +282,9 @@ class Recording:
     snapshot_every : int
         0: no snapshots; n > 0: positions, velocities, spins and the intact-bond count every n
         steps (``RunResult.snapshots``).
+    recorders : dict
+        Plug-in recorders by name, each with its options, e.g. ``{"kinetic": {"every": 200}}``
+        (:mod:`dem.recorders`; results in ``RunResult.records[name]``).
     """
 
     history_every: int = 100
@@ -284,6 +292,7 @@ class Recording:
     mtm_rule: str = "shared-particle"
     vs: float | None = None
     snapshot_every: int = 0
+    recorders: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def validate(self) -> None:
         if int(self.history_every) < 1:
@@ -293,6 +302,15 @@ class Recording:
         if self.mtm_rule not in ("shared-particle", "distance"):
             raise ParameterError("record.mtm_rule", self.mtm_rule,
                                  "must be 'shared-particle' or 'distance'")
+        if not isinstance(self.recorders, dict):
+            raise ParameterError("record.recorders", self.recorders,
+                                 "must be a mapping of recorder name -> options")
+        from dem.recorders import plugin
+        for name, options in self.recorders.items():
+            if not isinstance(options, dict):
+                raise ParameterError(f"record.recorders.{name}", options,
+                                     "options must be a mapping")
+            plugin(name).from_options(dict(options))
 
 
 @dataclass
@@ -346,8 +364,11 @@ class Scene:
         self.timestep.validate()
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain-dict form (JSON-able)."""
-        return dataclasses.asdict(self)
+        """Plain-dict form (JSON-able); ``record.recorders`` only when a plug-in is attached."""
+        d = dataclasses.asdict(self)
+        if not d["record"]["recorders"]:
+            del d["record"]["recorders"]
+        return d
 
     def to_json(self) -> str:
         """JSON text of :meth:`to_dict`."""
