@@ -190,7 +190,8 @@ def lab_part(folder: Path) -> tuple[Any, dict[str, Any]]:
 
 
 # -- 2. DEM ----------------------------------------------------------------------------------
-def dem_part(folder: Path, n_particles: int, sensor: str, progress: bool) -> tuple[dict, dict]:
+def dem_part(folder: Path, n_particles: int, sensor: str, progress: bool,
+             force: bool = False) -> tuple[dict, dict]:
     """Run the paper's test on a reduced specimen into ``folder`` (as ``aekit simulate`` does).
 
     The run folder is the one a user gets from ``aekit simulate --sensors paper --mtm``
@@ -199,16 +200,12 @@ def dem_part(folder: Path, n_particles: int, sensor: str, progress: bool) -> tup
     """
     from aekit.catalogue import read_catalogue
 
-    try:
-        from dem import run_to_folder
-    except ImportError:  # dem exports it from its run-folder module only
-        from dem.runfolder import run_to_folder
-    from dem import longmaxi_shale
+    from dem import longmaxi_shale, run_to_folder
 
     scene = longmaxi_shale(n_particles=int(n_particles), seed=DEM_SEED, sensors=True, mtm=True,
                            joints=True)
     run_to_folder(scene, folder, progress=progress, threads=None, max_steps=None, resume=None,
-                  history_format="csv")
+                  history_format="csv", force=force)
     run = json.loads((folder / "summary.json").read_text())
     history = pd.read_csv(folder / "history.csv")
     pvbm_all = read_catalogue(folder / "pvbm_hits.parquet")
@@ -272,7 +269,7 @@ def run_demo(output: str | Path = "aekit-report", *, n_particles: int = DEFAULT_
     result.catalogues["lab"] = lab_cat
     curves, history, comp = {}, None, None
     if dem:
-        d, dem_summary = dem_part(folder / "dem", n_particles, sensor, progress)
+        d, dem_summary = dem_part(folder / "dem", n_particles, sensor, progress, force=force)
         result.summary["dem"] = dem_summary
         result.catalogues.update(d["catalogues"])
         history = d["history"]
