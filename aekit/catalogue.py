@@ -264,22 +264,57 @@ def make_catalogue(data: pd.DataFrame | Mapping[str, Any] | None = None, *, sour
     return cat
 
 
+def _check_parquet_size(path: Path, md) -> None:
+    """Refuse a Parquet file whose metadata claims more rows/bytes than the decoded-bytes limit
+    (:mod:`aekit.io.limits`): run-length and dictionary encoding hold 3e8 equal rows in a few MB,
+    and ``read_table`` allocates them all."""
+    from aekit.io.limits import check_decoded_size
+
+    rows, cols = int(md.num_rows), int(md.num_columns)
+    if rows < 0 or cols < 0:
+        raise FormatError(path, f"Parquet metadata claims {rows} rows of {cols} columns")
+    stated = sum(max(int(md.row_group(i).total_byte_size), 0) for i in range(md.num_row_groups))
+    # pandas holds at least 8 bytes per cell (object pointers for strings) on top of Arrow
+    check_decoded_size(path, max(stated, 8.0 * rows * cols) * 2,
+                       f"Parquet catalogue of {rows} rows x {cols} columns")
+
+
 def read_catalogue(path: str | os.PathLike) -> Catalogue:
     """Read a catalogue written by :meth:`Catalogue.write` (or any Parquet/CSV hit table).
 
     A file without aekit metadata is read as-is with ``source`` taken from a ``source`` column if
     there is one, else ``"detected"``.
+
+    Parquet files are checked before they are read: the row count and sizes in their metadata
+    against :func:`aekit.io.limits.max_decoded_bytes` (twice the decoded size, for Arrow and
+    pandas), and every string column for valid UTF-8.
+
+    Raises
+    ------
+    FormatError
+        Missing, corrupted or oversized file, invalid UTF-8 text, bad aekit metadata.
     """
     path = Path(path)
     if not path.is_file():
         raise FormatError(path, "no such file")
     suffix = path.suffix.lower()
+    with open(path, "rb") as fh:
+        head = fh.read(18)
+    if head.startswith(b"PAR1"):
+        suffix = ".parquet"  # by content: the name does not matter
+    elif head.startswith(b"# aekit-catalogue "):
+        suffix = ".csv"
     meta: dict[str, Any] | None = None
     try:
         if suffix in (".parquet", ".pq"):
             import pyarrow.parquet as pq
 
+            _check_parquet_size(path, pq.ParquetFile(path).metadata)
             table = pq.read_table(path)
+            try:
+                table.validate(full=True)  # invalid UTF-8 in a string column, bad offsets, ...
+            except Exception as exc:  # noqa: BLE001 - pyarrow.ArrowInvalid and kin
+                raise FormatError(path, f"corrupted Parquet column data ({exc})") from None
             raw = (table.schema.metadata or {}).get(_META_KEY)
             meta = _unjson(json.loads(raw)) if raw else None
             df = table.to_pandas()

@@ -12,12 +12,19 @@ format name            recognised by                        ``read`` returns
 ``npz``                zip archive                          Stream
 ``catalogue``          Parquet ``PAR1`` / aekit CSV header  :class:`~aekit.Catalogue`
 ``csv``                UTF-8 text                           Stream
-``obspy``              anything ``obspy.read`` accepts      Stream
+``obspy``              ObsPy's check of a safe format       Stream
 =====================  ===================================  ====================================
 
 Files that hold more than one kind of content have explicit readers: :func:`read_vallen` (pridb
 + tradb + trfdb -> :class:`VallenRecording`) and :func:`read_dta` (hits + waveforms + time-driven
 data + setup -> :class:`DTARecording`). ``read`` returns their primary content, the hits.
+
+Nothing in a file is ever executed or unpickled: NumPy files are read with
+``allow_pickle=False`` and ObsPy formats only from the allow-list
+:data:`~aekit.io.obspy_formats.SAFE_FORMATS` (miniSEED, SAC, GSE2, SEG-Y, SU and ObsPy's ASCII
+formats), each recognised by its own content check, never by ObsPy's auto-detection (which
+includes its PICKLE format). What a compressed or indexed file expands to is bounded before it is
+allocated (:mod:`aekit.io.limits`).
 
 Units are converted here and nowhere else: lab waveforms are volts at the preamp input, hit
 tables follow :data:`aekit.catalogue.COLUMNS` (SI, dB only where the name says).
@@ -33,7 +40,8 @@ from aekit.errors import FormatError, ParameterError
 from aekit.io._common import check_file, sqlite_tables
 from aekit.io.mistras import DTARecording, looks_like_dta, read_dta, read_dta_hits, \
     read_dta_settings
-from aekit.io.obspy_formats import read_obspy
+from aekit.io import limits
+from aekit.io.obspy_formats import SAFE_FORMATS, check_mseed, read_obspy
 from aekit.io.tabular import _is_text, read_csv, read_npy, read_npz
 from aekit.io.vallen import VALLEN_TABLES, VallenRecording, read_pridb, read_tradb, read_trfdb, \
     read_vallen, read_vallen_settings
@@ -42,7 +50,7 @@ from aekit.io.wav import read_wav
 __all__ = ["read", "detect_format", "FORMATS", "read_vallen", "read_pridb", "read_tradb",
            "read_trfdb", "read_vallen_settings", "VallenRecording", "read_dta", "read_dta_hits",
            "read_dta_settings", "DTARecording", "read_wav", "read_npy", "read_npz", "read_csv",
-           "read_obspy"]
+           "read_obspy", "SAFE_FORMATS", "check_mseed", "limits"]
 
 
 def _read_catalogue(path, **kw):
@@ -74,7 +82,8 @@ _ALIASES = {"pridb": "vallen-pridb", "tradb": "vallen-tradb", "trfdb": "vallen-t
 def detect_format(path: str | os.PathLike) -> str:
     """Name of the format of ``path`` (a key of :data:`FORMATS`), from the file's content.
 
-    ``"obspy"`` means "none of aekit's own formats": :func:`read` then lets ObsPy try.
+    ``"obspy"`` means "none of aekit's own formats": :func:`read` then tries the ObsPy formats
+    of :data:`SAFE_FORMATS` (each by its own content check) and refuses anything else.
 
     Raises
     ------
@@ -112,7 +121,8 @@ def detect_format(path: str | os.PathLike) -> str:
     if head.startswith(b"PAR1") or head.startswith(b"# aekit-catalogue "):
         return "catalogue"
     if _is_text(head):  # before the DTA check: DTA files always hold NUL bytes
-        if head.lstrip().upper().startswith((b"TIMESERIES", b"GSE2")):
+        if head.lstrip().upper().startswith((b"TIMESERIES", b"GSE2", b"WID2", b"BEGIN GSE",
+                                             b"DATA_TYPE")):
             return "obspy"  # ObsPy's ASCII formats
         return "csv"
     if looks_like_dta(head):
@@ -129,7 +139,8 @@ def read(path: str | os.PathLike, format: str | None = None, **kwargs: Any):
         The file.
     format : str, optional
         Skip detection: a key of :data:`FORMATS` (or ``pridb``, ``tradb``, ``trfdb``, ``dta``),
-        or an ObsPy format name (``"MSEED"``, ``"SAC"``, ...), read through ObsPy.
+        or a name of :data:`SAFE_FORMATS` (``"MSEED"``, ``"SAC"``, ...), read through ObsPy
+        (other ObsPy formats are refused: :class:`~aekit.errors.ParameterError`).
     **kwargs
         Passed to the reader (e.g. ``sampling_rate`` for npy/npz/CSV, ``scale``/``units`` for
         WAV, ``trai``/``channel`` for a tradb). When the format is detected, the hints

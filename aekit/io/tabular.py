@@ -3,15 +3,20 @@
 Layout, the same for all three: one channel per column (an array of shape ``(n_samples,
 n_channels)``, or 1-D for one channel), with the sampling rate given as an argument (for ``.npz``
 it may also be stored as a scalar member ``sampling_rate``). Pickled objects are never loaded
-(``allow_pickle=False``).
+(``allow_pickle=False``). A ``.npy`` is memory-mapped and
+keeps its dtype (a 1 GiB int16 file costs no more than its pages in use); ``.npz`` members are
+checked against their zip entries and :mod:`aekit.io.limits` before they are inflated.
 """
 
 from __future__ import annotations
 
 import csv
 import io
+import math
 import os
+import struct
 import zipfile
+import zlib
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -21,6 +26,7 @@ import pandas as pd
 from aekit.core import Stream, Trace
 from aekit.errors import FormatError, ParameterError
 from aekit.io._common import check_file, reading
+from aekit.io.limits import DEFLATE_MAX_RATIO, check_decoded_size
 
 __all__ = ["read_npy", "read_npz", "read_csv"]
 
@@ -90,15 +96,34 @@ def read_npy(path: str | os.PathLike, *, sampling_rate: float | None = None, uni
     """
     p = check_file(path, "NumPy .npy file")
     fs = _rate(sampling_rate, f"{p} (.npy)")
+    with open(p, "rb") as fh:
+        if fh.read(6) != b"\x93NUMPY":
+            raise FormatError(p, "not a .npy file (no NumPy magic; an .npz archive?)")
     with reading(p, "NumPy .npy file"):
-        arr = np.load(p, allow_pickle=False, mmap_mode=None)
+        arr = np.load(p, allow_pickle=False, mmap_mode="r")
     if not isinstance(arr, np.ndarray):
         raise FormatError(p, "not a .npy array (it is an archive; read it as .npz)")
     arr = _columns(arr, p, "array")
     names = [str(i + 1) for i in range(arr.shape[1])] if channels is None else list(channels)
     if len(names) != arr.shape[1]:
         raise ParameterError("channels", channels, f"the array has {arr.shape[1]} column(s)")
-    return Stream(_traces(arr, names, fs, units, starttime, p))
+    return Stream([Trace(_native_column(arr, j), sampling_rate=fs, starttime=starttime,
+                         channel=str(names[j]), units=units, source_file=os.fspath(p))
+                   for j in range(arr.shape[1])])
+
+
+def _native_column(arr: np.ndarray, j: int) -> np.ndarray:
+    """Column ``j`` of a memory-mapped array: a view where it can be (a contiguous column in
+    native byte order), else a copy in the same kind of number (native order; float16 ->
+    float32). Never a float64 copy of the whole file."""
+    col = arr[:, j]
+    dt = col.dtype
+    if dt.kind == "f" and dt.itemsize < 4:
+        dt = np.dtype(np.float32)
+    dt = dt.newbyteorder("=") if not dt.isnative else dt
+    if dt == col.dtype and col.flags.c_contiguous:
+        return np.asarray(col)
+    return np.ascontiguousarray(col, dtype=dt)
 
 
 def read_npz(path: str | os.PathLike, *, sampling_rate: float | None = None,
@@ -124,9 +149,10 @@ def read_npz(path: str | os.PathLike, *, sampling_rate: float | None = None,
     if not zipfile.is_zipfile(p):
         raise FormatError(p, "not a .npz archive (no zip structure)")
     traces = []
-    with reading(p, "NumPy .npz archive"):
-        with np.load(p, allow_pickle=False) as z:
-            members = {k: z[k] for k in z.files}
+    with reading(p, "NumPy .npz archive", errors=(zipfile.BadZipFile, zlib.error, EOFError,
+                                                   OSError, ValueError, struct.error,
+                                                   NotImplementedError)):
+        members = _npz_members(p)
     if not members:
         raise FormatError(p, "empty .npz archive")
     meta = {k: members.pop(k) for k in NPZ_RESERVED if k in members}
@@ -157,6 +183,46 @@ def read_npz(path: str | os.PathLike, *, sampling_rate: float | None = None,
         if "step_every" in meta:
             tr.stats.step_every = int(np.asarray(meta["step_every"]).reshape(()))
     return Stream(traces)
+
+
+def _npz_members(p: Path) -> dict[str, np.ndarray]:
+    """The arrays of an .npz, each checked against what its zip entry can hold and against the
+    decoded-bytes limit *before* it is read (``np.load`` of a member allocates whatever its
+    header claims and inflates without a bound)."""
+    out: dict[str, np.ndarray] = {}
+    total = 0
+    with zipfile.ZipFile(p) as z:
+        for info in z.infolist():
+            if info.is_dir():
+                continue
+            if not info.filename.endswith(".npy"):
+                raise FormatError(p, f"member {info.filename!r} is not a .npy array")
+            name = info.filename[:-4]
+            what = f"member {name!r}"
+            stored = info.compress_type == zipfile.ZIP_STORED
+            plausible = info.compress_size if stored else \
+                DEFLATE_MAX_RATIO * info.compress_size + 1024
+            check_decoded_size(p, info.file_size, f"{what} (zip entry)", plausible=plausible)
+            with z.open(info) as fh:
+                version = np.lib.format.read_magic(fh)
+                if version == (1, 0):
+                    shape, fortran, dtype = np.lib.format.read_array_header_1_0(fh)
+                elif version in ((2, 0), (3, 0)):
+                    shape, fortran, dtype = np.lib.format.read_array_header_2_0(fh)
+                else:
+                    raise FormatError(p, f"{what}: .npy format version {version}")
+                if dtype.hasobject:
+                    raise FormatError(p, f"{what}: Python objects (pickled): never loaded")
+                nbytes = math.prod(shape) * dtype.itemsize
+                check_decoded_size(p, nbytes, what, plausible=info.file_size)
+                total = check_decoded_size(p, total + nbytes, f"the {len(out) + 1} members "
+                                                               "read so far")
+                buf = fh.read(nbytes)
+            if len(buf) != nbytes:
+                raise FormatError(p, f"{what}: {len(buf)} data bytes, the header says {nbytes}")
+            arr = np.frombuffer(buf, dtype=dtype)
+            out[name] = arr.reshape(shape, order="F" if fortran else "C")
+    return out
 
 
 def read_csv(path: str | os.PathLike, *, sampling_rate: float | None = None, units: str = "",

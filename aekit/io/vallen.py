@@ -33,6 +33,7 @@ from aekit.catalogue import Catalogue, make_catalogue
 from aekit.core import Stream
 from aekit.errors import FormatError
 from aekit.io._common import UV, check_file, make_trace, reading, sqlite_tables
+from aekit.io.limits import DEFLATE_MAX_RATIO, check_decoded_size, max_decoded_bytes
 
 __all__ = ["read_pridb", "read_tradb", "read_trfdb", "read_vallen", "read_vallen_settings",
            "last_record_time", "VallenRecording", "VALLEN_TABLES"]
@@ -122,11 +123,32 @@ def _decode_setup_xml(path: Path) -> str | None:
     if row is None or row[0] is None:
         return None
     blob = row[0]
-    try:
-        text = zlib.decompress(blob)
-    except zlib.error:
-        text = blob  # some writers store the XML uncompressed
+    if isinstance(blob, str):
+        blob = blob.encode("utf-8")
+    if not isinstance(blob, bytes):
+        raise FormatError(path, f"table acq_setup, field Data: a {type(blob).__name__}, not the "
+                                "zlib-compressed setup XML")
+    text = _inflate(path, blob, "table acq_setup, field Data (setup XML)")
     return text.decode("utf-8-sig", errors="strict")
+
+
+def _inflate(path: Path, blob: bytes, what: str) -> bytes:
+    """zlib-decompress ``blob`` without ever holding more than the limit (or deflate's ratio).
+
+    Returns ``blob`` itself when it is not a zlib stream (some writers store the XML plain).
+    """
+    bound = min(max_decoded_bytes(), DEFLATE_MAX_RATIO * len(blob) + 1024)
+    d = zlib.decompressobj()
+    try:
+        out = d.decompress(blob, bound + 1)
+    except zlib.error:
+        return blob
+    if len(out) > bound or d.unconsumed_tail:
+        check_decoded_size(path, max(len(out), bound + 1), what,
+                           plausible=DEFLATE_MAX_RATIO * len(blob) + 1024)
+    if not d.eof:
+        raise FormatError(path, f"{what}: truncated zlib stream")
+    return out
 
 
 def read_vallen_settings(path: str | os.PathLike) -> dict[str, Any]:
