@@ -86,14 +86,175 @@ def _open(path: Path, kind: str):
     prefix = {"pridb": "ae", "tradb": "tr", "trfdb": "trf"}[kind]
     with reading(path, f"Vallen {kind}"):
         if path.suffix.lower() == f".{kind}":
-            return cls(str(path), mode="ro")
-        db = cls.__new__(cls)
-        Database.__init__(db, str(path), mode="ro", table_prefix=prefix, required_file_ext=None)
-        if kind in ("pridb", "tradb"):
-            db._timebase = db.globalinfo()["TimeBase"]
-        if kind == "tradb":
-            db._data_format = 0
-        return db
+            db = cls(str(path), mode="ro")
+        else:
+            db = cls.__new__(cls)
+            Database.__init__(db, str(path), mode="ro", table_prefix=prefix,
+                              required_file_ext=None)
+            if kind in ("pridb", "tradb"):
+                db._timebase = db.globalinfo()["TimeBase"]
+            if kind == "tradb":
+                db._data_format = 0
+    try:
+        _validate(path, db)
+    except BaseException:
+        db.close()
+        raise
+    return db
+
+
+# -- validation of the raw tables ------------------------------------------------------------
+# SQL conditions a field must meet (``{f}`` is the quoted field); a NULL passes unless the rule
+# says "required". SQLite keeps whatever type a value was written with (text in an INT column,
+# 1.5 as a key, inf), and vallenae passes it on: to math.log10, to int(), to Int64 casts.
+_NUM = "typeof({f}) IN ('integer', 'real') AND abs({f}) <= 1.7976931348623157e308"
+_INT = ("(typeof({f}) = 'integer' OR (typeof({f}) = 'real' AND {f} = round({f}))) "
+        "AND abs({f}) < 4611686018427387904")
+_RULES = {
+    "number": (_NUM, "is not a finite number"),
+    "positive": (f"({_NUM}) AND {{f}} > 0", "is not a positive finite number"),
+    "integer": (_INT, "is not an integer (below 2**62)"),
+    "count": (f"({_INT}) AND {{f}} >= 0", "is not a non-negative integer (below 2**62)"),
+}
+# parameter rows that some record uses (a file may hold a zero row for an unused channel 0)
+_USED_AE = ("ID IN (SELECT ParamID FROM ae_data WHERE Thr IS NOT NULL OR Amp IS NOT NULL OR "
+            "RMS IS NOT NULL OR Eny IS NOT NULL)")
+_USED_TR = "ID IN (SELECT ParamID FROM tr_data)"
+#: table -> key field, [(field, rule, required, SQL restriction of the rows or "")]
+_TABLE_RULES: dict[str, tuple[str, list[tuple[str, str, bool, str]]]] = {
+    "ae_params": ("ID", [("ID", "integer", True, ""),
+                         ("ADC_µV", "positive", True, _USED_AE),
+                         ("ADC_TE", "positive", False, _USED_AE),
+                         ("ADC_SS", "positive", False, _USED_AE)]),
+    "ae_data": ("SetID", [
+        ("SetType", "integer", True, ""), ("Time", "integer", True, ""),
+        ("Chan", "count", True, "SetType = 2"), ("Chan", "count", False, ""),
+        ("ParamID", "integer", True, "SetType = 2"), ("Thr", "positive", False, ""),
+        ("Amp", "number", False, ""), ("RiseT", "number", False, ""),
+        ("Dur", "number", False, ""), ("Eny", "number", False, ""), ("SS", "number", False, ""),
+        ("RMS", "number", False, ""), ("Counts", "count", False, ""),
+        ("TRAI", "count", False, "")]),
+    "tr_params": ("ID", [("ID", "integer", True, ""),
+                         ("ADC_µV", "positive", False, _USED_TR),
+                         ("TR_mV", "positive", True, _USED_TR)]),
+    "tr_data": ("SetID", [
+        ("Time", "integer", True, ""), ("TRAI", "count", True, ""), ("Chan", "count", True, ""),
+        ("ParamID", "integer", True, ""), ("Pretrigger", "count", False, ""),
+        ("Thr", "number", False, ""), ("SampleRate", "count", True, ""),
+        ("Samples", "count", True, ""), ("DataFormat", "count", True, "")]),
+    "trf_data": ("TRAI", [("TRAI", "count", True, ""), ("CTP", "count", False, "")]),
+}
+#: Highest sample rate accepted in a tradb (Hz): 1 GHz is far above any AE transient recorder.
+MAX_SAMPLE_RATE = 1e9
+
+
+def _q(name: str) -> str:
+    return '"' + name.replace('"', '""') + '"'
+
+
+def _shown(value: Any) -> str:
+    if isinstance(value, bytes):
+        return f"a {len(value)}-byte blob"
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _check_tables(path: Path, con: sqlite3.Connection, tables: set[str]) -> None:
+    """FormatError naming file, table, row and field for the first value that breaks a rule of
+    :data:`_TABLE_RULES` (plus: unique TRAI per hit and per transient, ParamIDs that exist, a
+    plausible TimeBase, sample rates and counts that fit the blob and the limits)."""
+    for table, (key, rules) in _TABLE_RULES.items():
+        if table not in tables:
+            continue
+        cols = {r[1] for r in con.execute(f"PRAGMA table_info({_q(table)})")}
+        for field_, rule, required, where in rules:
+            if field_ not in cols:
+                if required and not where:
+                    raise FormatError(path, f"table {table}: no field {field_}")
+                continue
+            f = _q(field_)
+            cond, says = _RULES[rule]
+            ok = cond.format(f=f)
+            if not required:
+                ok = f"{f} IS NULL OR ({ok})"
+            restrict = f"({where}) AND " if where else ""
+            row = con.execute(f"SELECT {_q(key)}, {f} FROM {_q(table)} "
+                              f"WHERE {restrict}NOT ({ok}) LIMIT 1").fetchone()
+            if row is not None:
+                what = "missing (NULL)" if row[1] is None else f"{_shown(row[1])} {says}"
+                raise FormatError(path, f"table {table}, row {key}={_shown(row[0])}, field "
+                                        f"{field_}: {what}")
+    dup_sql = {"ae_data": "SELECT TRAI, COUNT(*) FROM ae_data WHERE SetType = 2 AND TRAI > 0 "
+                          "GROUP BY TRAI HAVING COUNT(*) > 1 LIMIT 1",
+               "tr_data": "SELECT TRAI, COUNT(*) FROM tr_data GROUP BY TRAI "
+                          "HAVING COUNT(*) > 1 LIMIT 1"}
+    for table, sql in dup_sql.items():
+        if table in tables:
+            row = con.execute(sql).fetchone()
+            if row is not None:
+                raise FormatError(path, f"table {table}, field TRAI: {row[0]} appears in "
+                                        f"{row[1]} rows (a TRAI names one transient)")
+    for data, params in (("ae_data", "ae_params"), ("tr_data", "tr_params")):
+        if data in tables and params in tables:
+            row = con.execute(f"SELECT d.SetID, d.ParamID FROM {data} d LEFT JOIN {params} p "
+                              f"ON p.ID = d.ParamID WHERE d.ParamID IS NOT NULL AND p.ID IS NULL "
+                              + ("AND d.SetType = 2 " if data == "ae_data" else "")
+                              + "LIMIT 1").fetchone()
+            if row is not None:
+                raise FormatError(path, f"table {data}, row SetID={row[0]}, field ParamID: "
+                                        f"{row[1]} is not an ID of table {params}")
+    if "tr_data" in tables:
+        row = con.execute("SELECT SetID, SampleRate FROM tr_data WHERE SampleRate < 1 OR "
+                          "SampleRate > ? LIMIT 1", (MAX_SAMPLE_RATE,)).fetchone()
+        if row is not None:
+            raise FormatError(path, f"table tr_data, row SetID={row[0]}, field SampleRate: "
+                                    f"{row[1]} Hz is outside 1 Hz .. {MAX_SAMPLE_RATE:g} Hz")
+        row = con.execute("SELECT SetID, Pretrigger, Samples FROM tr_data WHERE Pretrigger > "
+                          "Samples LIMIT 1").fetchone()
+        if row is not None:
+            raise FormatError(path, f"table tr_data, row SetID={row[0]}, field Pretrigger: "
+                                    f"{row[1]} samples, more than the {row[2]} of the transient")
+        row = con.execute("SELECT SetID, DataFormat FROM tr_data WHERE DataFormat NOT IN (0, 2) "
+                          "LIMIT 1").fetchone()
+        if row is not None:
+            raise FormatError(path, f"table tr_data, row SetID={row[0]}, field DataFormat: "
+                                    f"{_shown(row[1])} is not 0 (raw) or 2 (FLAC)")
+        row = con.execute("SELECT SetID, Samples, length(Data) FROM tr_data WHERE DataFormat = 0 "
+                          "AND length(Data) != 2 * Samples LIMIT 1").fetchone()
+        if row is not None:
+            raise FormatError(path, f"table tr_data, row SetID={row[0]}, field Data: "
+                                    f"{row[2]} bytes, field Samples says {row[1]} int16 samples")
+        for set_id, samples, head in con.execute(
+                "SELECT SetID, Samples, substr(Data, 1, 26) FROM tr_data WHERE DataFormat = 2"):
+            if not (isinstance(head, bytes) and len(head) == 26 and head[:4] == b"fLaC"):
+                raise FormatError(path, f"table tr_data, row SetID={set_id}, field Data: not a "
+                                        "FLAC stream (DataFormat 2)")
+            total = int.from_bytes(head[21:26], "big") & ((1 << 36) - 1)
+            channels = ((head[20] >> 1) & 0x7) + 1
+            if total != samples or channels != 1:
+                raise FormatError(path, f"table tr_data, row SetID={set_id}, field Data: the "
+                                        f"FLAC stream holds {total} samples in {channels} "
+                                        f"channel(s), field Samples says {samples} in 1")
+        (total,) = con.execute("SELECT TOTAL(Samples) FROM tr_data").fetchone()
+        check_decoded_size(path, 12.0 * total, f"table tr_data ({total:.0f} samples)")
+
+
+def _check_timebase(path: Path, db) -> None:
+    tb = db.globalinfo().get("TimeBase")
+    if isinstance(tb, bool) or not isinstance(tb, (int, float)) or not 0 < tb <= 1e15 \
+            or not math.isfinite(tb):
+        raise FormatError(path, f"table {db._table_prefix}_globalinfo, row Key='TimeBase', field "
+                                f"Value: {_shown(tb)} is not a positive clock rate in Hz")
+
+
+def _validate(path: Path, db) -> None:
+    """Run the checks of :func:`_check_tables` on an open vallenae database."""
+    con = db.connection()
+    tables = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+    with reading(path, "Vallen database", errors=(sqlite3.Error,)):
+        _check_tables(path, con, tables)
+        if db._table_prefix in ("ae", "tr"):
+            _check_timebase(path, db)
 
 
 # -- settings --------------------------------------------------------------------------------
@@ -101,9 +262,10 @@ def _num(value: str | None) -> float | None:
     if value is None:
         return None
     try:
-        return float(value)
-    except ValueError:
+        x = float(value)
+    except (TypeError, ValueError):
         return None
+    return x if math.isfinite(x) and abs(x) < 1e15 else None  # "inf", "1e999": not a setting
 
 
 def _bool(value: str | None) -> bool | None:
@@ -195,6 +357,11 @@ def read_vallen_settings(path: str | os.PathLike) -> dict[str, Any]:
         t = ch.find("TR")
         get = (lambda el, k: el.get(k) if el is not None else None)
         thr_db = _num(get(a, "Thr"))
+        if thr_db is not None and not -200 <= thr_db <= 300:
+            raise FormatError(p, f"setup XML, channel {cid}, field Thr: {thr_db:g} dB(AE) is "
+                                 "not a threshold")
+        pre, post, maxdur = (_num(get(t, "PreTrigger")), _num(get(t, "PostDuration")),
+                             _num(get(a, "MaxDur")))
         ddt, pdt = _num(get(a, "DDT")), _num(get(a, "PDT"))
         s = {
             "enabled": _bool(get(a, "Enabled")),
@@ -205,9 +372,9 @@ def read_vallen_settings(path: str | os.PathLike) -> dict[str, Any]:
             "pdt": pdt * 1e-6 if pdt is not None else None,
             "preamp_gain_db": _num(get(a, "CalcGain") or get(a, "PreampGain")),
             "sampling_rate": fs_tr,
-            "pretrigger": int(_num(get(t, "PreTrigger"))) if get(t, "PreTrigger") else None,
-            "post_duration": int(_num(get(t, "PostDuration"))) if get(t, "PostDuration") else None,
-            "max_duration": (_num(get(a, "MaxDur")) * 1e-3) if get(a, "MaxDur") else None,
+            "pretrigger": int(pre) if pre is not None else None,
+            "post_duration": int(post) if post is not None else None,
+            "max_duration": maxdur * 1e-3 if maxdur is not None else None,
         }
         out["channels"][str(cid)] = {k: v for k, v in s.items() if v is not None}
     out["setup_xml"] = xml
