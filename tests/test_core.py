@@ -188,3 +188,55 @@ def test_merge_refuses_records_with_different_gain():
     b = Trace(np.ones(2), channel="1", start_index=2, gain_db=40.0)
     with pytest.raises(ParameterError, match="gain_db"):
         Stream([a, b]).merge()
+
+
+# -- issue 13: every Trace/Stats setter refuses what it cannot hold, as a ParameterError ------
+@pytest.mark.parametrize("field, value", [
+    ("start_index", 2**70), ("start_index", -(2**70)), ("start_index", 1.5),
+    ("start_index", float("inf")), ("start_index", "3"), ("start_index", None),
+    ("start_index", True),
+    ("sampling_rate", 10**400), ("sampling_rate", "fast"), ("sampling_rate", None),
+    ("sampling_rate", 0.0), ("sampling_rate", float("nan")), ("sampling_rate", 1e-320),
+    ("delta", 10**400), ("delta", "x"), ("delta", -1.0), ("delta", 1e-320),
+    ("origin_time", float("inf")), ("origin_time", 10**400), ("origin_time", "now"),
+    ("starttime", float("nan")), ("starttime", [1.0]),
+    ("gain_db", float("nan")), ("gain_db", float("inf")), ("gain_db", "34 dB"),
+    ("gain_db", None), ("calib", 0.0), ("calib", float("inf")), ("calib", "1"),
+    ("pretrigger", 2.5), ("pretrigger", "many"), ("position", (1.0, float("nan"))),
+    ("position", 3.0), ("npts", -1),
+])
+def test_stats_setters_refuse(field, value):
+    with pytest.raises(ParameterError) as exc:
+        Trace(np.zeros(3), **{field: value})
+    assert exc.value.name == field
+    if field != "npts":
+        tr = Trace(np.zeros(3))
+        with pytest.raises(ParameterError):
+            setattr(tr.stats, field, value)
+
+
+def test_stats_setters_accept_numpy_and_integral_values():
+    tr = Trace(np.zeros(3), start_index=np.int64(2**62 - 10), sampling_rate=np.float32(1e6),
+               gain_db=np.float64(34), pretrigger=np.int32(5), position=np.array([1, 2, 3]))
+    assert tr.stats.start_index == 2**62 - 10 and isinstance(tr.stats.start_index, int)
+    assert tr.stats.gain_db == 34.0 and tr.stats.pretrigger == 5
+    assert tr.stats.position == (1.0, 2.0, 3.0)
+    tr.stats.start_index = 7.0
+    assert tr.stats.start_index == 7 and isinstance(tr.stats.start_index, int)
+
+
+def test_starttime_that_overflows_is_refused():
+    tr = Trace(np.zeros(3), start_index=2**62, delta=1e300)
+    with pytest.raises(ParameterError, match="starttime"):
+        tr.stats.starttime = 0.0
+
+
+def test_slice_with_bad_bounds():
+    tr = Trace(np.arange(5.0), sampling_rate=1.0)
+    with pytest.raises(ParameterError):
+        tr.slice("a", 3)
+    with pytest.raises(ParameterError):
+        tr.slice(float("nan"), 3)
+    assert tr.slice(-float("inf"), float("inf")).data.tolist() == [0, 1, 2, 3, 4]
+    with pytest.raises(ParameterError):
+        tr.slice(2**70, None, by="index")

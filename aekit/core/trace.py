@@ -34,6 +34,42 @@ _DEFAULTS: dict[str, Any] = {
     "pretrigger": 0,
 }
 _LINKED = ("sampling_rate", "delta", "start_index", "origin_time", "starttime", "npts", "endtime")
+#: Largest |start_index| (a sample/step counter must fit int64 with room for the samples).
+MAX_INDEX = 2**62
+
+
+def _real(name: str, value: Any, reason: str) -> float:
+    """``value`` as a float, or ParameterError (never a bare TypeError/ValueError/OverflowError)."""
+    if isinstance(value, (str, bytes)) or value is None:
+        raise ParameterError(name, value, reason)
+    try:
+        x = float(value)
+    except (TypeError, ValueError, OverflowError):
+        raise ParameterError(name, value, reason) from None
+    return x
+
+
+def _finite(name: str, value: Any, reason: str = "must be a finite number") -> float:
+    x = _real(name, value, reason)
+    if not math.isfinite(x):
+        raise ParameterError(name, value, reason)
+    return x
+
+
+def _integer(name: str, value: Any, reason: str, lo: int = -MAX_INDEX, hi: int = MAX_INDEX) -> int:
+    """``value`` as an int in ``[lo, hi]``: ints, numpy ints and integral floats."""
+    if isinstance(value, (bool, np.bool_)) or isinstance(value, (str, bytes)) or value is None:
+        raise ParameterError(name, value, reason)
+    if isinstance(value, (int, np.integer)):
+        n = int(value)
+    else:
+        x = _real(name, value, reason)
+        if not (math.isfinite(x) and x.is_integer()):
+            raise ParameterError(name, value, reason)
+        n = int(x)
+    if not lo <= n <= hi:
+        raise ParameterError(name, value, f"{reason} (between {lo} and {hi})")
+    return n
 
 
 class Stats(Mapping):
@@ -82,7 +118,8 @@ class Stats(Mapping):
         items = dict(header or {})
         items.update(fields)
         if "sampling_rate" in items and "delta" in items:
-            sr, dt = float(items["sampling_rate"]), float(items["delta"])
+            sr = _finite("sampling_rate", items["sampling_rate"], "must be a finite rate in Hz")
+            dt = _finite("delta", items["delta"], "must be a finite number of seconds")
             if not math.isclose(sr * dt, 1.0, rel_tol=1e-12):
                 raise ParameterError("delta", dt, f"inconsistent with sampling_rate {sr}")
             items.pop("delta")
@@ -97,7 +134,8 @@ class Stats(Mapping):
         if starttime is not None:
             self.starttime = starttime
         if npts is not None:
-            object.__setattr__(self, "_npts", int(npts))
+            object.__setattr__(self, "_npts", _integer("npts", npts, "must be a sample count",
+                                                       0, MAX_INDEX))
 
     # -- linked fields -------------------------------------------------------------------------
     @property
@@ -107,8 +145,8 @@ class Stats(Mapping):
 
     @delta.setter
     def delta(self, value: float) -> None:
-        value = float(value)
-        if not (value > 0 and math.isfinite(value)):
+        value = _real("delta", value, "must be a positive finite number of seconds")
+        if not (value > 0 and math.isfinite(value) and math.isfinite(1.0 / value)):
             raise ParameterError("delta", value, "must be a positive finite number of seconds")
         self._d["delta"] = value
 
@@ -119,8 +157,8 @@ class Stats(Mapping):
 
     @sampling_rate.setter
     def sampling_rate(self, value: float) -> None:
-        value = float(value)
-        if not (value > 0 and math.isfinite(value)):
+        value = _real("sampling_rate", value, "must be a positive finite rate in Hz")
+        if not (value > 0 and math.isfinite(value) and math.isfinite(1.0 / value)):
             raise ParameterError("sampling_rate", value, "must be a positive finite rate in Hz")
         self._d["delta"] = 1.0 / value
 
@@ -131,9 +169,8 @@ class Stats(Mapping):
 
     @start_index.setter
     def start_index(self, value: int) -> None:
-        if isinstance(value, float) and not value.is_integer():
-            raise ParameterError("start_index", value, "must be an integer sample/step index")
-        self._d["start_index"] = int(value)
+        self._d["start_index"] = _integer("start_index", value,
+                                          "must be an integer sample/step index")
 
     @property
     def origin_time(self) -> float:
@@ -142,10 +179,7 @@ class Stats(Mapping):
 
     @origin_time.setter
     def origin_time(self, value: float) -> None:
-        value = float(value)
-        if not math.isfinite(value):
-            raise ParameterError("origin_time", value, "must be finite")
-        self._d["origin_time"] = value
+        self._d["origin_time"] = _finite("origin_time", value, "must be a finite time in s")
 
     @property
     def starttime(self) -> float:
@@ -154,7 +188,12 @@ class Stats(Mapping):
 
     @starttime.setter
     def starttime(self, value: float) -> None:
-        self.origin_time = float(value) - self.start_index * self.delta
+        t = _finite("starttime", value, "must be a finite time in s")
+        origin = t - self.start_index * self.delta
+        if not math.isfinite(origin):
+            raise ParameterError("starttime", value, f"start_index {self.start_index} x delta "
+                                 f"{self.delta:g} s is not a finite time")
+        self.origin_time = origin
 
     @property
     def npts(self) -> int:
@@ -189,11 +228,19 @@ class Stats(Mapping):
         if name == "axis" and value not in AXES:
             raise ParameterError("axis", value, f"must be one of {AXES}")
         if name == "calib":
-            value = float(value)
-            if not (value != 0 and math.isfinite(value)):
+            value = _finite("calib", value, "must be a finite, non-zero factor")
+            if value == 0:
                 raise ParameterError("calib", value, "must be a finite, non-zero factor")
+        if name == "gain_db":
+            value = _finite("gain_db", value, "must be a finite gain in dB")
+        if name == "pretrigger":
+            value = _integer("pretrigger", value, "must be a whole number of samples")
         if name in ("position", "direction") and value is not None:
-            value = tuple(float(v) for v in value)
+            try:
+                items = list(value)
+            except TypeError:
+                raise ParameterError(name, value, "must be a sequence of numbers (m)") from None
+            value = tuple(_finite(name, v, "must be finite numbers") for v in items)
         if name == "channel":
             value = str(value)
         self._d[name] = value
@@ -342,11 +389,15 @@ class Trace:
         if value is None:
             return default
         if by == "index":
-            if isinstance(value, float) and not value.is_integer():
-                raise ParameterError("start/end", value, "indices must be integers with by='index'")
-            return int(value) - self.stats.start_index
+            idx = _integer("start/end", value, "indices must be integers with by='index'")
+            return idx - self.stats.start_index
         if by == "time":
-            pos = (float(value) - self.stats.origin_time) / self.stats.delta - self.stats.start_index
+            t = _real("start/end", value, "must be a time in s")
+            if math.isnan(t):
+                raise ParameterError("start/end", value, "must be a time in s, not NaN")
+            pos = (t - self.stats.origin_time) / self.stats.delta - self.stats.start_index
+            if not math.isfinite(pos):
+                return -MAX_INDEX if pos < 0 else MAX_INDEX
             # tolerate round-off of a time that was computed from an index
             near = round(pos)
             if abs(pos - near) < 1e-6:
