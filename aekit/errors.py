@@ -18,7 +18,8 @@ from __future__ import annotations
 
 import os
 
-__all__ = ["AEKitError", "FormatError", "ParameterError", "DatasetError", "SimulationError"]
+__all__ = ["AEKitError", "FormatError", "ParameterError", "DatasetError", "SimulationError",
+           "AEKitWarning"]
 
 
 class AEKitError(Exception):
@@ -72,3 +73,10 @@ class DatasetError(AEKitError):
 
 class SimulationError(AEKitError):
     """A simulation became unstable (NaN, blow-up) or was set up inconsistently."""
+
+
+class AEKitWarning(UserWarning):
+    """A result that aekit computed but that deserves doubt (too few events, dropped rows...).
+
+    Filter it like any warning: ``warnings.simplefilter("ignore", AEKitWarning)``.
+    """

@@ -41,7 +41,7 @@ def test_cli_lsq_windows_of_50(hits, tmp_path, capsys):
     for w, (_, row) in zip(wins, table.iterrows()):
         assert row.b == pytest.approx(nv.lsq(m[w], 2.25, 0.05)[0], rel=1e-9)
         assert (row.start, row.stop) == (w[0], w[-1] + 1)
-    api = bvalue(cat, method="lsq", window=50, step=25)
+    api = bvalue(cat, method="lsq", window=50, stride=25)
     np.testing.assert_allclose(table.b.to_numpy(), api.b.to_numpy(), rtol=1e-15)
 
 
@@ -103,7 +103,7 @@ def test_cli_mc_per_window(hits, tmp_path, capsys):
                  "--mc-per-window", "--mc-correction", "0.05", "-o", str(out)]) == 0
     assert "mc=per window: maxc" in capsys.readouterr().out
     table = pd.read_csv(out)
-    api = bvalue(cat, window=100, step=100, mc="maxc", mc_per_window=True,
+    api = bvalue(cat, window=100, stride=100, mc="maxc", mc_per_window=True,
                  mc_options={"correction": 0.05})
     np.testing.assert_allclose(table.mc.to_numpy(), api.mc.to_numpy())
     np.testing.assert_allclose(table.b.to_numpy(), api.b.to_numpy(), rtol=1e-15)

@@ -81,7 +81,7 @@ def test_all_nan_and_infinite():
 def test_empty_time_windows_have_a_reason():
     df = pd.DataFrame({"time": [0.0, 0.5, 0.9, 5.0, 5.2, 5.4, 5.5],
                        "magnitude": [2.0, 2.3, 2.1, 2.0, 2.5, 2.2, 2.1]})
-    r = bvalue(df, window=1.0, step=1.0, by="time", delta_m=0.1)
+    r = bvalue(df, window=1.0, stride=1.0, by="time", delta_m=0.1)
     assert len(r) == 5  # [0,1) ... [4,5); the event at 5.5 is in no full window
     assert r.n.tolist() == [3, 0, 0, 0, 0]
     assert r.reason.tolist()[1:] == ["empty window"] * 4
@@ -91,7 +91,7 @@ def test_empty_time_windows_have_a_reason():
 
 def test_few_events_in_a_window_gives_reason():
     df = pd.DataFrame({"time": [0.0, 0.5, 1.2, 1.4, 1.6], "magnitude": [2.0, 2.3, 2.1, 2.0, 2.5]})
-    r = bvalue(df, window=1.0, step=1.0, by="time", delta_m=0.1, n_min=3)
+    r = bvalue(df, window=1.0, stride=1.0, by="time", delta_m=0.1, n_min=3)
     assert r.n.tolist() == [2] and r.reason[0] == "fewer than 3 events"
 
 
@@ -187,7 +187,7 @@ def test_no_inf_anywhere_on_random_small_windows():
     rng = np.random.default_rng(5)
     m = np.round(rng.choice([2.0, 2.05, 2.1, 2.5], 500, p=[0.7, 0.1, 0.1, 0.1]), 2)
     for method in METHODS:
-        r = _run(m, method, window=3, step=1, delta_m=0.05)
+        r = _run(m, method, window=3, stride=1, delta_m=0.05)
         assert not np.isinf(r.b).any() and not np.isinf(r.b_std).any(), method
         assert ((r.reason == "") == np.isfinite(r.b)).all(), method
 
@@ -196,7 +196,7 @@ def test_no_inf_anywhere_on_random_small_windows():
                                          (10, None)])
 def test_bad_hit_window_and_step_are_parameter_errors(window, step):
     with pytest.raises(ParameterError):
-        bvalue(np.arange(30) * 0.1, window=window, step=step, delta_m=0.1)
+        bvalue(np.arange(30) * 0.1, window=window, stride=step, delta_m=0.1)
 
 
 def test_delta_m_inference():
@@ -216,7 +216,7 @@ def test_delta_m_inference():
 
 def test_no_finite_magnitudes_in_coordinate_windows():
     df = pd.DataFrame({"time": [0.0, 0.5, 1.5, 2.5], "magnitude": [np.nan] * 4})
-    r = bvalue(df, window=1.0, step=1.0, by="time", mc=2.0, delta_m=0.1)
+    r = bvalue(df, window=1.0, stride=1.0, by="time", mc=2.0, delta_m=0.1)
     assert r.reason.tolist() == ["no finite magnitudes", "no finite magnitudes"]
     e = bvalue(pd.DataFrame({"time": [], "magnitude": []}), "lsq", mc=2.0)
     assert e.reason[0] == "no finite magnitudes"

@@ -1,7 +1,7 @@
 """Seeded Monte-Carlo tests: bias and spread of the estimators against theory.
 
 Each case draws ``R`` independent GR samples of ``N`` events as one long catalogue and reads the
-``R`` estimates from non-overlapping windows (``window=N, step=N``), so the window engine is
+``R`` estimates from non-overlapping windows (``window=N, stride=N``), so the window engine is
 exercised too. Theory:
 
 * continuous magnitudes: the sum of N exponential excesses is Gamma(N, beta), so the Aki MLE
@@ -80,7 +80,7 @@ def _within(est, mean, sd, reps, extra=0.0, k_mean=4.0, k_sd=5.0):
 @pytest.mark.parametrize("n,reps", NS)
 def test_mle_bias_and_spread_match_exact_theory(b, dm, n, reps):
     m = _sample(b, dm, n * reps, _seed(b, dm, n))
-    r = bvalue(m, "mle", window=n, step=n, mc=2.0, delta_m=dm)
+    r = bvalue(m, "mle", window=n, stride=n, mc=2.0, delta_m=dm)
     assert len(r) == reps and (r.n == n).all()
     est = r.b.to_numpy()
     mean, sd = _exact(b, dm, n, "mle")
@@ -93,7 +93,7 @@ def test_mle_bias_and_spread_match_exact_theory(b, dm, n, reps):
     # Shi-Bolt sigma describes the real spread
     assert np.mean(r.b_std) == pytest.approx(np.std(est, ddof=1), rel=0.15)
     # Ogata-Yamashina (N-1)/N removes the bias
-    u = bvalue(m, "mle", window=n, step=n, mc=2.0, delta_m=dm, unbiased=True).b.to_numpy()
+    u = bvalue(m, "mle", window=n, stride=n, mc=2.0, delta_m=dm, unbiased=True).b.to_numpy()
     assert abs(np.mean(u) - mean * (n - 1) / n) <= 4 * sd / math.sqrt(reps)
     if dm == 0:
         assert abs(np.mean(u) - b) <= 4 * sd / math.sqrt(reps)
@@ -105,7 +105,7 @@ def test_mle_bias_and_spread_match_exact_theory(b, dm, n, reps):
 def test_utsu_and_aki_on_binned_data_match_exact_theory(b, dm, n, reps):
     m = _sample(b, dm, n * reps, _seed(b, dm, n) + 1)
     for kind in ("utsu", "aki"):
-        est = bvalue(m, kind, window=n, step=n, mc=2.0, delta_m=dm).b.to_numpy()
+        est = bvalue(m, kind, window=n, stride=n, mc=2.0, delta_m=dm).b.to_numpy()
         mean, sd = _exact(b, dm, n, kind)
         ok_mean, ok_sd = _within(est, mean, sd, reps)
         assert ok_mean and ok_sd, (kind, np.mean(est), mean, np.std(est, ddof=1), sd)
@@ -117,7 +117,7 @@ def test_utsu_and_aki_on_binned_data_match_exact_theory(b, dm, n, reps):
 def test_negative_control_aki_on_binned_data_fails_the_mle_bounds(b, dm, n, reps):
     """Plain Aki ignores the binning: the MLE test would reject it (so it can fail)."""
     m = _sample(b, dm, n * reps, _seed(b, dm, n))
-    est = bvalue(m, "aki", window=n, step=n, mc=2.0, delta_m=dm).b.to_numpy()
+    est = bvalue(m, "aki", window=n, stride=n, mc=2.0, delta_m=dm).b.to_numpy()
     mean, sd = _exact(b, dm, n, "mle")
     ok_mean, _ = _within(est, mean, sd, reps)
     assert not ok_mean
@@ -128,7 +128,7 @@ def test_negative_control_aki_on_binned_data_fails_the_mle_bounds(b, dm, n, reps
 @pytest.mark.parametrize("n,reps", NS)
 def test_bpositive_bias_and_spread(b, dm, n, reps):
     m = _sample(b, dm, n * reps, _seed(b, dm, n) + 2)
-    r = bvalue(m, "bpositive", window=n, step=n, mc=2.0, delta_m=dm)
+    r = bvalue(m, "bpositive", window=n, stride=n, mc=2.0, delta_m=dm)
     q = 10 ** (-b * dm)
     frac = 0.5 if dm == 0 else q / (1 + q)
     npos = np.mean(r.n)
@@ -147,12 +147,12 @@ def test_censored_mle_removes_the_saturation_bias(dm, n, reps):
     b, mc = 0.5, 2.25
     sat = mc + 1.5  # about 18 % of the events clipped at b = 0.5
     m = np.minimum(_sample(b, dm, n * reps, _seed(b, dm, n) + 3, mc=mc), sat)
-    r = bvalue(m, "censored", window=n, step=n, mc=mc, delta_m=dm, saturation=sat)
+    r = bvalue(m, "censored", window=n, stride=n, mc=mc, delta_m=dm, saturation=sat)
     est = r.b.to_numpy()
     fisher = float(np.mean(r.b_std))
     assert abs(np.mean(est) - b) <= 4 * fisher / math.sqrt(reps) + 2 * b / n
     assert np.std(est, ddof=1) == pytest.approx(fisher, rel=0.15)
-    naive = bvalue(m, "mle", window=n, step=n, mc=mc, delta_m=dm).b.to_numpy()
+    naive = bvalue(m, "mle", window=n, stride=n, mc=mc, delta_m=dm).b.to_numpy()
     assert np.mean(naive) - b > 4 * fisher / math.sqrt(reps) + 2 * b / n
 
 
@@ -162,8 +162,8 @@ def test_lsq_is_inefficient_and_its_ols_error_too_small(dm):
     underestimate the real spread (Sandri & Marzocchi 2007)."""
     b, n, reps = 1.0, 1000, 150
     m = _sample(b, dm, n * reps, 77)
-    ls = bvalue(m, "lsq", window=n, step=n, mc=2.0, delta_m=dm)
-    ml = bvalue(m, "mle", window=n, step=n, mc=2.0, delta_m=dm)
+    ls = bvalue(m, "lsq", window=n, stride=n, mc=2.0, delta_m=dm)
+    ml = bvalue(m, "mle", window=n, stride=n, mc=2.0, delta_m=dm)
     sd_ls, sd_ml = np.std(ls.b, ddof=1), np.std(ml.b, ddof=1)
     assert sd_ls > 2.0 * sd_ml
     assert np.mean(ls.b_std) < 0.6 * sd_ls

@@ -49,12 +49,12 @@ def test_hit_windows_binned_match_naive(method):
     df = _ae_catalogue(1500, seed=1, nan_every=37)
     mc, dm = 2.25, 0.05
     kw = {"saturation": 3.5} if method == "censored" else {}
-    r = bvalue(df, method, window=50, step=7, mc=mc, delta_m=dm, **kw)
+    r = bvalue(df, method, window=50, stride=7, mc=mc, delta_m=dm, **kw)
     m = df.magnitude.to_numpy()
     if method == "censored":
         m = np.minimum(m, 3.5)
         df = df.assign(magnitude=m)
-        r = bvalue(df, method, window=50, step=7, mc=mc, delta_m=dm, **kw)
+        r = bvalue(df, method, window=50, stride=7, mc=mc, delta_m=dm, **kw)
     wins = nv.windows_by_hits(m, mc, dm, 50, 7)
     assert len(r) == len(wins) > 100
     for w, (_, row) in zip(wins, r.iterrows()):
@@ -77,7 +77,7 @@ def test_hit_windows_continuous_match_naive(method):
     if method == "lsq":
         kw = {"fmd_bin": 0.1}
     mm = np.minimum(m, 2.2) if method == "censored" else m
-    r = bvalue(mm, method, window=40, step=13, mc=1.0, delta_m=0.0, **kw)
+    r = bvalue(mm, method, window=40, stride=13, mc=1.0, delta_m=0.0, **kw)
     wins = nv.windows_by_hits(mm, 1.0, 0.0, 40, 13)
     assert len(r) == len(wins)
     got = r.b.to_numpy()
@@ -88,11 +88,11 @@ def test_hit_windows_continuous_match_naive(method):
 def test_unsorted_time_is_put_in_time_order():
     df = _ae_catalogue(400, seed=3)
     shuffled = df.sample(frac=1.0, random_state=4).reset_index(drop=True)
-    a = bvalue(df, window=30, step=5, mc=2.25, delta_m=0.05)
-    b = bvalue(shuffled, window=30, step=5, mc=2.25, delta_m=0.05)
+    a = bvalue(df, window=30, stride=5, mc=2.25, delta_m=0.05)
+    b = bvalue(shuffled, window=30, stride=5, mc=2.25, delta_m=0.05)
     pd.testing.assert_frame_equal(a, b)
-    pa = bvalue(df, "bpositive", window=30, step=5, mc=2.25, delta_m=0.05)
-    pb = bvalue(shuffled, "bpositive", window=30, step=5, mc=2.25, delta_m=0.05)
+    pa = bvalue(df, "bpositive", window=30, stride=5, mc=2.25, delta_m=0.05)
+    pb = bvalue(shuffled, "bpositive", window=30, stride=5, mc=2.25, delta_m=0.05)
     pd.testing.assert_frame_equal(pa, pb)
 
 
@@ -101,7 +101,7 @@ def test_unsorted_time_is_put_in_time_order():
 def test_coordinate_windows_match_naive(by, width, step, method):
     df = _ae_catalogue(2000, seed=5)
     mc, dm = 2.25, 0.05
-    r = bvalue(df, method, window=width, step=step, by=by, mc=mc, delta_m=dm, n_min=5)
+    r = bvalue(df, method, window=width, stride=step, by=by, mc=mc, delta_m=dm, n_min=5)
     m = df.magnitude.to_numpy()
     wins = nv.windows_by_coord(df[by].to_numpy(), width, step)
     assert len(r) == len(wins) > 10
@@ -121,7 +121,7 @@ def test_coordinate_windows_match_naive(by, width, step, method):
 def test_step_windows_and_int64_step_column():
     df = _ae_catalogue(600, seed=6)
     df["step"] = pd.array(np.arange(600) * 3, dtype="Int64")
-    r = bvalue(df, window=300, step=150, by="step", mc=2.25, delta_m=0.05)
+    r = bvalue(df, window=300, stride=150, by="step", mc=2.25, delta_m=0.05)
     m = df.magnitude.to_numpy()
     # steps 0..1797: windows [0, 300), [150, 450), ..., [1350, 1650); centres 150..1500
     assert r.step.tolist() == [150.0 * i for i in range(1, 11)]
@@ -137,7 +137,7 @@ def test_long_series_keeps_precision():
     cont = 3.0 + rng.exponential(1 / math.log(10), n)
     binned = np.round(cont / 0.05) * 0.05
     for m, dm in ((cont, 0.0), (binned, 0.05)):
-        r = bvalue(m, window=100, step=1, mc=3.0, delta_m=dm)
+        r = bvalue(m, window=100, stride=1, mc=3.0, delta_m=dm)
         wins = nv.windows_by_hits(m, 3.0, dm, 100, 1)
         assert len(r) == len(wins)
         for i in list(range(0, len(wins), 19_997)) + [len(wins) - 1]:
@@ -147,15 +147,15 @@ def test_long_series_keeps_precision():
 
 def test_window_bootstrap_is_seeded_and_sensible():
     df = _ae_catalogue(3000, seed=8)
-    a = bvalue(df, window=200, step=200, mc=2.25, delta_m=0.05, uncertainty="bootstrap",
+    a = bvalue(df, window=200, stride=200, mc=2.25, delta_m=0.05, uncertainty="bootstrap",
                n_boot=200, seed=3)
-    b = bvalue(df, window=200, step=200, mc=2.25, delta_m=0.05, uncertainty="bootstrap",
+    b = bvalue(df, window=200, stride=200, mc=2.25, delta_m=0.05, uncertainty="bootstrap",
                n_boot=200, seed=3)
-    s = bvalue(df, window=200, step=200, mc=2.25, delta_m=0.05)
+    s = bvalue(df, window=200, stride=200, mc=2.25, delta_m=0.05)
     np.testing.assert_array_equal(a.b_std.to_numpy(), b.b_std.to_numpy())
     ratio = a.b_std.to_numpy() / s.b_std.to_numpy()
     assert 0.85 < np.median(ratio) < 1.15
-    p = bvalue(df, "bpositive", window=200, step=200, mc=2.25, delta_m=0.05,
+    p = bvalue(df, "bpositive", window=200, stride=200, mc=2.25, delta_m=0.05,
                uncertainty="bootstrap", n_boot=100, seed=3)
     assert np.isfinite(p.b_std).all()
 
@@ -191,7 +191,7 @@ def _naive_maxc(x, dm, corr):
 def test_mc_per_window_matches_naive(mode, corr, method):
     df = _ae_catalogue(1200, seed=11, nan_every=41)
     dm = 0.05
-    r = bvalue(df, method, window=60, step=9, mc=mode, delta_m=dm, mc_per_window=True,
+    r = bvalue(df, method, window=60, stride=9, mc=mode, delta_m=dm, mc_per_window=True,
                mc_options={"correction": corr})
     m = df.magnitude.to_numpy()
     wins = nv.windows_by_hits(m, -np.inf, dm, 60, 9)  # windows of finite events
@@ -237,7 +237,7 @@ if given is not None:
     def test_random_small_catalogues_match_naive(db, window, step, method, mc_db):
         m = np.array(db) / 20
         mc, dm = mc_db / 20, 0.05
-        r = bvalue(m, method, window=window, step=step, mc=mc, delta_m=dm)
+        r = bvalue(m, method, window=window, stride=step, mc=mc, delta_m=dm)
         wins = nv.windows_by_hits(m, mc, dm, window, step)
         assert len(r) == len(wins)
         for w, (_, row) in zip(wins, r.iterrows()):

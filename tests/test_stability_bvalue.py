@@ -72,7 +72,7 @@ def test_degenerate_time_windows_among_healthy_ones(method):
     m5 = np.insert(m5, [3, 10, 10, 20], np.nan)
     m = np.concatenate([healthy1, [2.3], [MC] * 8, m5, [2.1]])
     df = pd.DataFrame({"time": t, "magnitude": m})
-    r = bvalue(df, method, window=1.0, step=1.0, by="time", delta_m=DM, mc=MC,
+    r = bvalue(df, method, window=1.0, stride=1.0, by="time", delta_m=DM, mc=MC,
                **OPTS.get(method, {}))
     assert len(r) == 5
     assert not np.isinf(r.b).any()
@@ -97,8 +97,8 @@ def test_hit_windows_skip_nan_rows(method):
     rng = np.random.default_rng(13)
     pos = np.sort(rng.choice(m.size, 150, replace=False))
     m_nan = np.insert(m, pos, np.nan)
-    a = bvalue(m_nan, method, window=200, step=50, delta_m=DM, mc=MC)
-    b = bvalue(m, method, window=200, step=50, delta_m=DM, mc=MC)
+    a = bvalue(m_nan, method, window=200, stride=50, delta_m=DM, mc=MC)
+    b = bvalue(m, method, window=200, stride=50, delta_m=DM, mc=MC)
     np.testing.assert_array_equal(a.b.to_numpy(), b.b.to_numpy())
     assert len(a) == (2000 - 200) // 50 + 1
     for w in (0, 17):
@@ -111,7 +111,7 @@ def test_window_of_one_and_n_min():
     from aekit.errors import ParameterError
 
     m = mags(gr_indices(50, 14))
-    r = bvalue(m, window=2, step=2, delta_m=DM, mc=MC, n_min=3)
+    r = bvalue(m, window=2, stride=2, delta_m=DM, mc=MC, n_min=3)
     assert len(r) == 25 and np.isnan(r.b).all()
     assert set(r.reason) == {"fewer than 3 events"}
     with pytest.raises(ParameterError, match="window"):
@@ -141,7 +141,7 @@ def test_mle_on_1e7_hits_whole_and_windowed(k1e7):
     # the truth is b = 1: within 5 standard errors (b / sqrt(N) = 3e-4)
     assert abs(float(r.b[0]) - 1.0) < 5 / math.sqrt(k.size)
     # 1000 windows of 1e4 hits, against a reshape of the indices
-    rw = bvalue(m, window=10_000, step=10_000, delta_m=DM, mc=MC, uncertainty="none")
+    rw = bvalue(m, window=10_000, stride=10_000, delta_m=DM, mc=MC, uncertainty="none")
     kb = k.reshape(1000, 10_000).sum(axis=1) / 10_000
     np.testing.assert_allclose(rw.b.to_numpy(), np.log1p(1 / kb) / (DM * LN10), rtol=1e-11)
     assert rw.stop.iloc[-1] == k.size

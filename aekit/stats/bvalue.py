@@ -10,6 +10,7 @@ sliding Fenwick tree for the improved b-value. The formulas are in ``docs/theory
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -17,7 +18,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from aekit.errors import ParameterError
+from aekit.errors import AEKitWarning, ParameterError
 from aekit.stats import _formulas as F
 from aekit.stats import _kernels as K
 from aekit.stats.magnitudes import (
@@ -51,6 +52,21 @@ _ALLOWED_UNC = {
     "ib": {"bootstrap", "none"},
 }
 _MAX_WINDOWS = 50_000_000
+
+
+class _Unset:
+    def __repr__(self) -> str:
+        return "<not given>"
+
+
+_UNSET: Any = _Unset()
+#: Fewest events for a b-value that :func:`bvalue` returns without an :class:`AEKitWarning`
+#: (its ``n_warn``). With 50 events the Shi & Bolt error is about 0.15 b; ZMAP's MBS method asks
+#: for the same number (docs/theory_bvalue.md, "How many events").
+N_WARN = 50
+#: Largest magnitude (absolute value) accepted: magnitudes are logarithms, and beyond this their
+#: bin indices and sums lose every digit.
+MAX_ABS_MAGNITUDE = 1e6
 
 # reason codes -> text of the `reason` column
 _OK, _EMPTY, _NOFINITE, _NONE_ABOVE, _FEW, _ALL_AT_MC, _NO_PAIRS, _FEW_BINS, _ZERO_SPREAD, \
@@ -135,6 +151,7 @@ class _Sample:
     x: np.ndarray  # float64 excess over mc, bins (binned) or magnitude units (continuous)
     pos: np.ndarray  # row position (in time order) of each complete event
     coords: dict[str, np.ndarray] = field(default_factory=dict)  # per row, time order
+    dropped: int = 0  # rows dropped for want of a finite time
 
 
 def _resolve_mc(mc: Any, finite: np.ndarray, dm: float, mc_options: Mapping[str, Any]) -> float:
@@ -176,24 +193,56 @@ def _whole_db_width(data: Any) -> float | None:
     return None
 
 
+def _time_order(mags: np.ndarray, coords: dict[str, np.ndarray], nan_policy: str,
+                order_matters: bool) -> tuple[np.ndarray, dict[str, np.ndarray], int]:
+    """Rows in time order, ties broken by magnitude, largest first (the tie rule: events with
+    one time contribute no magnitude difference among themselves, whatever their row order).
+    Where the order matters (windows, b-positive), rows without a finite time are dropped (with
+    an AEKitWarning) or refused (``nan_policy="raise"``): their place in the order is unknown."""
+    t = coords["time"]
+    dropped = 0
+    bad = ~np.isfinite(t)
+    if order_matters and bad.any():
+        dropped = int(bad.sum())
+        if nan_policy == "raise":
+            raise ParameterError("time", f"{dropped} NaN/inf", "rows without a finite time have "
+                                 "no place in time order (nan_policy='omit' drops them)")
+        warnings.warn(f"bvalue: {dropped} of {t.size} rows have no finite time and were "
+                      "dropped (their place in time order is unknown)", AEKitWarning,
+                      stacklevel=4)
+        keep = ~bad
+        mags = mags[keep]
+        coords = {c: v[keep] for c, v in coords.items()}
+        t = coords["time"]
+    if t.size > 1 and not np.all(np.isfinite(t)):
+        return mags, coords, dropped  # whole-catalogue estimate: the order is not used
+    if t.size > 1 and np.any(np.diff(t) <= 0):
+        tie = np.where(np.isnan(mags), -np.inf, mags)
+        order = np.lexsort((-tie, t))
+        mags = mags[order]
+        coords = {c: v[order] for c, v in coords.items()}
+    return mags, coords, dropped
+
+
 def _prepare(data: Any, delta_m: float | None, mc: Any, nan_policy: str,
-             mc_options: Mapping[str, Any]) -> _Sample:
+             mc_options: Mapping[str, Any], order_matters: bool = True) -> _Sample:
+    if nan_policy not in ("omit", "raise"):
+        raise ParameterError("nan_policy", nan_policy, "must be 'omit' or 'raise'")
     mags = magnitudes_of(data)
     coords: dict[str, np.ndarray] = {}
     if isinstance(data, pd.DataFrame):
         coords = {c: _float_column(data, c) for c in _COORDS if c in data.columns}
+    dropped = 0
     if mags.size and "time" in coords:
-        t = coords["time"]
-        if np.all(np.isfinite(t)) and np.any(np.diff(t) < 0):
-            order = np.argsort(t, kind="stable")
-            mags = mags[order]
-            coords = {c: v[order] for c, v in coords.items()}
+        mags, coords, dropped = _time_order(mags, coords, nan_policy, order_matters)
     if np.any(np.isinf(mags)):
         raise ParameterError("magnitudes", float(mags[np.isinf(mags)][0]),
                              "infinite magnitudes are not magnitudes")
     isfin = np.isfinite(mags)
-    if nan_policy not in ("omit", "raise"):
-        raise ParameterError("nan_policy", nan_policy, "must be 'omit' or 'raise'")
+    if isfin.any() and float(np.max(np.abs(mags[isfin]))) > MAX_ABS_MAGNITUDE:
+        worst = float(mags[isfin][np.argmax(np.abs(mags[isfin]))])
+        raise ParameterError("magnitudes", worst, f"|magnitude| above {MAX_ABS_MAGNITUDE:g} "
+                             "is not a magnitude (a logarithm); were amplitudes passed?")
     if nan_policy == "raise" and not np.all(isfin):
         raise ParameterError("magnitudes", f"{int((~isfin).sum())} NaN",
                              "NaN magnitudes (use nan_policy='omit' to drop them)")
@@ -215,7 +264,7 @@ def _prepare(data: Any, delta_m: float | None, mc: Any, nan_policy: str,
     if not math.isfinite(mc_value):
         empty_i = np.zeros(0, np.int64)
         return _Sample(mags.size, finite.size, dm, math.nan, None, empty_i, np.zeros(0),
-                       empty_i, coords)
+                       empty_i, coords, dropped)
     if dm > 0:
         grid = bin_grid(finite, dm)
         j = bin_indices(finite, grid)
@@ -224,6 +273,10 @@ def _prepare(data: Any, delta_m: float | None, mc: Any, nan_policy: str,
         k = j - jc
         keep = k >= 0
         k = k[keep]
+        if k.size and float(k.max()) ** 2 * k.size >= 2.0**62:
+            raise ParameterError("delta_m", dm, f"{int(k.max())} bins between mc and the largest "
+                                 f"magnitude: integer sums over {k.size} events would overflow; "
+                                 "use a wider delta_m (or 0 for continuous magnitudes)")
         x = k.astype(np.float64)
     else:
         mc_eff = mc_value
@@ -231,7 +284,9 @@ def _prepare(data: Any, delta_m: float | None, mc: Any, nan_policy: str,
         keep = xx >= 0
         x = xx[keep]
         k = np.zeros(0, np.int64)
-    return _Sample(mags.size, finite.size, dm, mc_eff, grid, k, x, rows[keep], coords)
+    out = _Sample(mags.size, finite.size, dm, mc_eff, grid, k, x, rows[keep], coords)
+    out.dropped = dropped
+    return out
 
 
 @dataclass
@@ -244,6 +299,7 @@ class _Windows:
 
 
 def _windows(s: _Sample, window: float | None, step: float, by: str) -> _Windows:
+    """Windows over the complete events (``step`` is the public ``stride``)."""
     nc = s.pos.size
     if by not in WINDOW_BY:
         raise ParameterError("by", by, f"must be one of {WINDOW_BY}")
@@ -256,7 +312,11 @@ def _windows(s: _Sample, window: float | None, step: float, by: str) -> _Windows
         return w
     if by == "hits":
         wn = _as_count(window, "window", "a window of hits is an integer >= 2", 2)
-        st = _as_count(step, "step", "a step of hits is an integer >= 1", 1)
+        st = _as_count(step, "stride", "a stride of hits is an integer >= 1", 1)
+        if nc < wn:
+            warnings.warn(f"bvalue: a window of {wn} events is longer than the {nc} events at or "
+                          f"above mc: no window (use a smaller window or window=None)",
+                          AEKitWarning, stacklevel=3)
         starts = np.arange(0, max(nc - wn + 1, 0), st, dtype=np.int64)
         stops = starts + wn
         if starts.size:
@@ -281,18 +341,18 @@ def _windows(s: _Sample, window: float | None, step: float, by: str) -> _Windows
     try:
         width, stp = float(window), float(step)
     except (TypeError, ValueError):
-        raise ParameterError("window", window, "must be a number") from None
+        raise ParameterError("window/stride", (window, step), "must be numbers") from None
     if not (math.isfinite(width) and width > 0):
         raise ParameterError("window", window, f"window width in {by} must be positive")
     if not (math.isfinite(stp) and stp > 0):
-        raise ParameterError("step", step, f"step in {by} must be positive")
+        raise ParameterError("stride", step, f"stride in {by} must be positive")
     if cr.size == 0:
         lo = np.zeros(0)
     else:
         c0, c1 = float(cr[0]), float(cr[-1])
         nwin = max(int(math.floor((c1 - c0 - width) / stp + 1e-9)) + 1, 1)
         if nwin > _MAX_WINDOWS:
-            raise ParameterError("step", step, f"would make {nwin} windows (> {_MAX_WINDOWS})")
+            raise ParameterError("stride", step, f"would make {nwin} windows (> {_MAX_WINDOWS})")
         lo = c0 + stp * np.arange(nwin)
     hi = lo + width
     cc = cr[s.pos]
@@ -678,7 +738,7 @@ def _per_window_mc(method, s: _Sample, w: _Windows, o: dict, use_mode: bool,
     return _Result(b, std, a, n, code, mc)
 
 
-def bvalue(data: Any, method: str = "mle", window: float | None = None, step: float = 1,
+def bvalue(data: Any, method: str = "mle", window: float | None = None, stride: float = 1,
            by: str = "hits", mc: float | str | None = None, delta_m: float | None = None, *,
            uncertainty: str | None = None, n_min: int = 2, unbiased: bool = False,
            dmc: float | None = None, mmax: float | None = None, lsq_bins: str = "all",
@@ -686,7 +746,8 @@ def bvalue(data: Any, method: str = "mle", window: float | None = None, step: fl
            ib_ddof: int = 0, saturation: float | None = None,
            saturation_db: float | None = None, n_boot: int = 200, seed: int = 0,
            nan_policy: str = "omit", mc_options: Mapping[str, Any] | None = None,
-           mc_per_window: bool = False) -> pd.DataFrame:
+           mc_per_window: bool = False, n_warn: int | None = N_WARN,
+           step: Any = _UNSET) -> pd.DataFrame:
     """Gutenberg-Richter b-value of a catalogue, whole or in sliding windows.
 
     Parameters
@@ -694,7 +755,11 @@ def bvalue(data: Any, method: str = "mle", window: float | None = None, step: fl
     data : Catalogue, DataFrame, Series or array_like
         Hits/events with a ``magnitude`` column (or ``amplitude_db``, from which
         ``magnitude = amplitude_db / 20``), or the magnitudes themselves. Rows are taken in
-        ``time`` order when there is a ``time`` column.
+        ``time`` order when there is a ``time`` column; rows with equal times are ordered by
+        magnitude, largest first (so simultaneous events give no b-positive difference among
+        themselves, and the result does not depend on the row order). Where the order matters
+        (windows, b-positive), rows without a finite ``time`` are dropped with an
+        :class:`~aekit.errors.AEKitWarning` (``nan_policy="raise"``: refused).
     method : {"mle", "aki", "utsu", "lsq", "bpositive", "ib", "censored"}
         ``"mle"``: Tinti & Mulargia (1987) exact MLE for binned magnitudes (Aki 1965 when
         ``delta_m == 0``). ``"aki"``: Aki without binning correction; ``"utsu"``: Aki-Utsu
@@ -707,8 +772,10 @@ def bvalue(data: Any, method: str = "mle", window: float | None = None, step: fl
         None: one row for the whole catalogue. With ``by="hits"``: the number of events at or
         above ``mc`` per window (the "AE hit segmentation"). Otherwise the window width in the
         unit of the ``by`` column.
-    step : int or float, default 1
+    stride : int or float, default 1
         Distance between window starts, in events (``by="hits"``) or in the ``by`` unit.
+        (Called ``step`` before issue 12: ``step=`` still works with a DeprecationWarning, since
+        ``by="step"`` also names the DEM step column.)
     by : {"hits", "time", "step", "strain"}
         What windows are counted in. Time/step/strain windows are half-open ``[lo, lo+window)``,
         start at the first row's value and end with the last full window.
@@ -729,7 +796,9 @@ def bvalue(data: Any, method: str = "mle", window: float | None = None, step: fl
     n_min : int, default 2
         Windows with fewer events (pairs, for b-positive) give NaN.
     unbiased : bool, default False
-        Multiply closed-form MLEs by ``(n-1)/n`` (Ogata & Yamashina 1986).
+        Multiply closed-form MLEs (``mle``, ``aki``, ``utsu``, ``bpositive``) by ``(n-1)/n``
+        (Ogata & Yamashina 1986). Refused for ``lsq``, ``ib`` and ``censored``, which have no
+        such correction.
     dmc : float, optional
         b-positive threshold on the differences (default ``delta_m``, which drops ties).
     mmax, lsq_bins, fmd_bin : optional
@@ -752,6 +821,9 @@ def bvalue(data: Any, method: str = "mle", window: float | None = None, step: fl
         its maximum-curvature bin plus ``mc_options['correction']`` (default 0.2;
         ``mc="maxc"``). Windows then count all finite events, and ``n`` is the number at or
         above the window's Mc. Binned magnitudes and ``mle``/``aki``/``utsu`` only.
+    n_warn : int or None, default :data:`N_WARN` (50)
+        Warn (:class:`~aekit.errors.AEKitWarning`) when a b-value comes from fewer events
+        (pairs, for b-positive); None: never. The b-value is still returned.
 
     Returns
     -------
@@ -765,7 +837,14 @@ def bvalue(data: Any, method: str = "mle", window: float | None = None, step: fl
     Raises
     ------
     ParameterError
-        Bad method, window, step, ``delta_m`` (magnitudes not on its grid), ``mc``, ...
+        Bad method, window, stride, ``delta_m`` (magnitudes not on its grid, or too fine for
+        the magnitude span), ``mc``, magnitudes beyond :data:`MAX_ABS_MAGNITUDE`, ...
+
+    Warns
+    -----
+    AEKitWarning
+        b-values from fewer than ``n_warn`` events; a hit window longer than the catalogue (no
+        row); rows dropped for want of a finite time.
 
     Examples
     --------
@@ -773,18 +852,31 @@ def bvalue(data: Any, method: str = "mle", window: float | None = None, step: fl
     >>> a_db = [45, 46, 45, 50, 47, 45, 52, 60, 48, 46, 45, 49, 55, 45, 47, 51, 46, 58, 45,
     ...         70, 45, 53, 46, 47, 45, 48, 62, 45, 46, 50]
     >>> m = np.array(a_db) / 20
-    >>> r = bvalue(m, mc=2.25, delta_m=0.05)
+    >>> r = bvalue(m, mc=2.25, delta_m=0.05, n_warn=None)
     >>> round(float(r.b[0]), 12), int(r.n[0])
     (1.778821666736, 30)
-    >>> bvalue(m, method="lsq", delta_m=0.05).b.round(4).tolist()
+    >>> bvalue(m, method="lsq", delta_m=0.05, n_warn=None).b.round(4).tolist()
     [1.2041]
-    >>> bvalue(m, window=10, step=10, delta_m=0.05)[["start", "stop", "n"]].values.tolist()
+    >>> r = bvalue(m, window=10, stride=10, delta_m=0.05, n_warn=None)
+    >>> r[["start", "stop", "n"]].values.tolist()
     [[0, 10, 10], [10, 20, 10], [20, 30, 10]]
     >>> bvalue([2.0, 2.0], delta_m=0.1).reason[0]
     'all magnitudes at mc: b unbounded'
     """
     if method not in METHODS:
         raise ParameterError("method", method, f"must be one of {METHODS}")
+    if step is not _UNSET:
+        if stride != 1 and stride != step:
+            raise ParameterError("step", step, f"is the old name of stride (= {stride!r}); give "
+                                 "only stride")
+        warnings.warn("bvalue(step=...) is now bvalue(stride=...): 'step' also names the DEM "
+                      "step column (by='step')", DeprecationWarning, stacklevel=2)
+        stride = step
+    if unbiased and method in ("lsq", "ib", "censored"):
+        raise ParameterError("unbiased", unbiased, f"the (n-1)/n correction is defined for the "
+                             f"closed-form MLEs only, not for method={method!r}")
+    if n_warn is not None and not (isinstance(n_warn, (int, np.integer)) and n_warn >= 0):
+        raise ParameterError("n_warn", n_warn, "must be None or an integer >= 0")
     unc = _DEFAULT_UNC[method] if uncertainty is None else uncertainty
     if unc not in _ALLOWED_UNC[method]:
         raise ParameterError("uncertainty", uncertainty, f"for method={method!r} use one of "
@@ -811,10 +903,11 @@ def bvalue(data: Any, method: str = "mle", window: float | None = None, step: fl
         if unc == "bootstrap":
             raise ParameterError("uncertainty", unc, "not available with mc_per_window=True")
     s = _prepare(data, delta_m, None if mc_per_window else mc, nan_policy,
-                 dict(mc_options or {}))
+                 dict(mc_options or {}), order_matters=window is not None or
+                 method == "bpositive")
     if mc_per_window and s.dm <= 0 and s.n_finite:
         raise ParameterError("mc_per_window", True, "needs binned magnitudes (delta_m > 0)")
-    w = _windows(s, window, step, by)
+    w = _windows(s, window, stride, by)
     nw = w.starts.size
     if s.n_finite == 0 or not math.isfinite(s.mc):
         res = _Result(np.full(nw, np.nan), np.full(nw, np.nan), np.full(nw, np.nan),
@@ -847,6 +940,14 @@ def bvalue(data: Any, method: str = "mle", window: float | None = None, step: fl
     std = np.where(np.isnan(b), np.nan, res.std)
     a = np.where(np.isnan(b), np.nan, res.a)
     text = {c: t.format(n_min=n_min, mc=mc) for c, t in _REASONS.items()}
+    if n_warn:
+        few = np.isfinite(b) & (res.n < n_warn)
+        if few.any():
+            what = "pairs" if method == "bpositive" else "events"
+            where = "" if nw == 1 else f" in {int(few.sum())} of {nw} windows"
+            warnings.warn(f"bvalue: b from fewer than {n_warn} {what}{where} (n as low as "
+                          f"{int(res.n[few].min())}): too few for a reliable b-value "
+                          "(pass n_warn=None to silence)", AEKitWarning, stacklevel=2)
     out = pd.DataFrame({
         "start": np.asarray(w.row_start, np.int64),
         "stop": np.asarray(w.row_stop, np.int64),
@@ -863,9 +964,9 @@ def bvalue(data: Any, method: str = "mle", window: float | None = None, step: fl
     out.attrs = {"method": method, "delta_m": s.dm,
                  "mc": ("per window: " + ("maxc" if mc == "maxc" else "minimum"))
                  if mc_per_window else s.mc, "window": window,
-                 "step": step if window is not None else None, "by": by,
+                 "stride": stride if window is not None else None, "by": by,
                  "uncertainty": unc, "unbiased": bool(unbiased), "n_events": s.n_rows,
-                 "n_finite": s.n_finite}
+                 "n_finite": s.n_finite, "n_dropped_no_time": s.dropped}
     if method == "bpositive":
         out.attrs["dmc"] = (s.dm if dmc is None else float(dmc)) if s.dm > 0 else (dmc or 0.0)
     if method == "censored":

@@ -292,4 +292,9 @@ def bin_indices(magnitudes: npt.ArrayLike, grid: BinGrid) -> np.ndarray:
     array([45, 46, 60])
     """
     m = np.asarray(magnitudes, dtype=np.float64)
-    return np.rint((m - grid.origin) / grid.delta_m).astype(np.int64)
+    x = np.rint((m - grid.origin) / grid.delta_m)
+    if x.size and not float(np.max(np.abs(x))) < 2.0**53:
+        worst = m.ravel()[int(np.argmax(np.abs(x)))]
+        raise ParameterError("magnitudes", float(worst), f"too far from the bin grid origin for "
+                             f"bins of {grid.delta_m:g} (the bin index needs more than 53 bits)")
+    return x.astype(np.int64)
