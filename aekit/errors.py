@@ -19,7 +19,7 @@ from __future__ import annotations
 import os
 
 __all__ = ["AEKitError", "FormatError", "ParameterError", "DatasetError", "SimulationError",
-           "AEKitWarning"]
+           "OutputError", "AEKitWarning"]
 
 
 class AEKitError(Exception):
@@ -73,6 +73,27 @@ class DatasetError(AEKitError):
 
 class SimulationError(AEKitError):
     """A simulation became unstable (NaN, blow-up) or was set up inconsistently."""
+
+
+class OutputError(AEKitError, OSError):
+    """An output file or folder cannot be written (read-only folder, a parent that is a file,
+    disk full, ...).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The output that could not be written.
+    reason : str
+        What was wrong.
+    """
+
+    def __init__(self, path: str | os.PathLike, reason: str):
+        self.path = os.fspath(path)
+        self.reason = reason
+        super().__init__(f"cannot write {self.path}: {reason}")
+
+    def __str__(self) -> str:  # OSError's own str would show the errno tuple
+        return f"cannot write {self.path}: {self.reason}"
 
 
 class AEKitWarning(UserWarning):

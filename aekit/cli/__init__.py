@@ -3,6 +3,12 @@
 Every subcommand lives in its own module ``aekit.cli.<name>`` with a ``register(subparsers)``
 function. Errors that aekit raises on purpose (:class:`aekit.errors.AEKitError`) are printed as one
 line on stderr and the process exits with status 2; Ctrl-C exits with 130.
+
+The ``-o/--output`` of every subcommand is checked before any work is done
+(:func:`aekit.utils.check_writable`): an output in a read-only folder, under a parent that is a
+file, or of the wrong kind (a folder where a file is expected) ends at once with one line and
+status 2. Missing folders above the output are created, and the command says so on stderr
+(``note: creating folder ...``) before it starts.
 """
 
 from __future__ import annotations
@@ -13,6 +19,7 @@ import sys
 from collections.abc import Sequence
 
 from aekit.errors import AEKitError
+from aekit.utils import check_writable
 
 # Order as shown in ``aekit --help``. A module that is missing (a partial install) is skipped.
 SUBCOMMANDS = ("demo", "info", "detect", "bvalue", "simulate", "compare")
@@ -47,6 +54,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
+        _check_output(parser, args)
         return int(args.func(args) or 0)
     except AEKitError as exc:
         print(f"aekit {args.command}: error: {exc}", file=sys.stderr)
@@ -54,6 +62,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"aekit {args.command}: interrupted", file=sys.stderr)
         return 130
+
+
+def _output_is_folder(parser: argparse.ArgumentParser, command: str) -> bool:
+    """Whether the subcommand's ``-o/--output`` names a folder (its help or metavar says so)."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction) and command in action.choices:
+            for a in action.choices[command]._actions:
+                if a.dest == "output":
+                    text = f"{a.metavar or ''} {a.help or ''}".lower()
+                    return "folder" in text or "directory" in text
+    return False
+
+
+def _check_output(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    out = getattr(args, "output", None)
+    if not out or str(out) == "-":
+        return
+    for folder in check_writable(out, folder=_output_is_folder(parser, args.command)):
+        print(f"aekit {args.command}: note: creating folder {folder}", file=sys.stderr)
 
 
 if __name__ == "__main__":  # pragma: no cover
