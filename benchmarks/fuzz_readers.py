@@ -40,7 +40,8 @@ def main(argv=None) -> int:
     if args.keep:
         Path(args.keep).mkdir(parents=True, exist_ok=True)
     rep = harness.campaign(args.cases, args.seed, work=args.keep, only=args.only,
-                           keep=bool(args.keep), progress=sys.stderr.isatty())
+                           keep=bool(args.keep), progress=sys.stderr.isatty(),
+                           log=None if sys.stderr.isatty() else sys.stderr)
     print(f"{datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC, "
           f"{platform.node()}, {os.cpu_count()} CPUs, python {platform.python_version()}")
     print(rep.summary())

@@ -84,7 +84,7 @@ def test_cli_info_and_detect_on_a_pickle_run_nothing(tmp_path):
         assert not target.exists()
 
 
-@pytest.mark.parametrize("fmt", ["SAC", "MSEED", "SEGY", "GSE2", "SU"])
+@pytest.mark.parametrize("fmt", ["SAC", "MSEED", "SEGY", "SU"])
 def test_safe_formats_still_read(tmp_path, fmt):
     data = np.arange(200, dtype=np.int32 if fmt in ("MSEED", "GSE2") else np.float32)
     tr = obspy.Trace(data, header={"sampling_rate": 100.0})
@@ -93,6 +93,17 @@ def test_safe_formats_still_read(tmp_path, fmt):
     st = aekit.read(p)
     assert st[0].stats.obspy_format == fmt
     np.testing.assert_allclose(st[0].data, data)
+
+
+def test_gse2_is_refused_with_the_reason(tmp_path):
+    # ObsPy's CM6 decoder segfaults on damaged GSE2 (fuzz harness, seed 1 case 140)
+    p = tmp_path / "x.gse2"
+    obspy.Trace(np.arange(200, dtype=np.int32), header={"sampling_rate": 100.0}).write(
+        str(p), format="GSE2")
+    with pytest.raises(FormatError, match="GSE2 file, which aekit does not read"):
+        aekit.read(p)
+    with pytest.raises(ParameterError, match="crashes"):
+        aekit.read(p, format="GSE2")
 
 
 # -- 2. miniSEED headers checked before libmseed ----------------------------------------------

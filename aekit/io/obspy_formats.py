@@ -2,7 +2,9 @@
 
 aekit never lets ObsPy guess a format: ObsPy's auto-detection includes its ``PICKLE`` format,
 which unpickles (runs code from) any file whose first bytes name ``obspy.core.stream``, and its
-``read`` unpacks tar/zip/gzip archives without a size bound. Instead each format of
+``read`` unpacks tar/zip/gzip archives without a size bound. GSE1/GSE2 are refused too
+(:data:`REFUSED_FORMATS`): ObsPy's CM6 decoder is C code that a damaged file crashes with
+SIGSEGV (found by the fuzz harness, ``benchmarks/fuzz_readers.py``). Instead each format of
 :data:`SAFE_FORMATS` is recognised by ObsPy's own per-format content check (``_is_mseed``,
 ``_is_sac``, ...) and read by that format's reader alone; anything else is refused with
 :class:`~aekit.errors.FormatError`.
@@ -32,14 +34,14 @@ from aekit.errors import FormatError, ParameterError
 from aekit.io._common import check_file, reading
 from aekit.io.limits import check_decoded_size
 
-__all__ = ["read_obspy", "detect_obspy_format", "check_mseed", "SAFE_FORMATS"]
+__all__ = ["read_obspy", "detect_obspy_format", "check_mseed", "SAFE_FORMATS",
+           "REFUSED_FORMATS"]
 
 #: Formats aekit reads through ObsPy: name -> (module, content check, reader), in the order they
 #: are tried. Binary formats first; the text ones are tried only for text files.
 SAFE_FORMATS: dict[str, tuple[str, str, str]] = {
     "MSEED": ("obspy.io.mseed.core", "_is_mseed", "_read_mseed"),
     "SAC": ("obspy.io.sac.core", "_is_sac", "_read_sac"),
-    "GSE2": ("obspy.io.gse2.core", "_is_gse2", "_read_gse2"),
     "SEGY": ("obspy.io.segy.core", "_is_segy", "_read_segy"),
     "SU": ("obspy.io.segy.core", "_is_su", "_read_su"),
     "SACXY": ("obspy.io.sac.core", "_is_sacXY", "_read_sac_xy"),
@@ -48,6 +50,13 @@ SAFE_FORMATS: dict[str, tuple[str, str, str]] = {
 }
 
 # miniSEED data encodings (blockette 1000) -> bytes per sample (0: Steim compression)
+#: ObsPy formats refused even when recognised, and why.
+REFUSED_FORMATS = {
+    "PICKLE": "a Python pickle: loading it would run code from the file",
+    "GSE2": "ObsPy's GSE2 (CM6) decoder is C code that crashes the process on damaged data",
+    "GSE1": "ObsPy's GSE1 decoder is C code that crashes the process on damaged data",
+}
+
 _MSEED_WIDTH = {0: 1, 1: 2, 3: 4, 4: 4, 5: 8, 10: 0, 11: 0}
 _STEIM_MAX_PER_FRAME = {10: 15 * 4, 11: 15 * 7}  # 15 data words of 4 (Steim1) or 7 (Steim2)
 
@@ -212,15 +221,20 @@ def read_obspy(path: str | os.PathLike, *, format: str | None = None, units: str
     if format is None:
         fmt = detect_obspy_format(p)
         if fmt is None:
+            refused = _refused_kind(p)
+            if refused:
+                raise FormatError(p, f"a {refused} file, which aekit does not read: "
+                                     f"{REFUSED_FORMATS[refused]}")
             raise FormatError(p, "unrecognised file format: not a Vallen database, AEwin DTA, "
                                  "WAV, NumPy, CSV, nor one of the ObsPy formats aekit reads "
                                  f"({', '.join(SAFE_FORMATS)})")
     else:
         fmt = str(format).upper()
+        if fmt in REFUSED_FORMATS:
+            raise ParameterError("format", format, f"not read by aekit: {REFUSED_FORMATS[fmt]}")
         if fmt not in SAFE_FORMATS:
             raise ParameterError("format", format, "aekit reads these ObsPy formats only: "
-                                 f"{', '.join(SAFE_FORMATS)} (never PICKLE: it runs code "
-                                 "from the file)")
+                                 f"{', '.join(SAFE_FORMATS)}")
         if not _accepts(p, fmt):
             raise FormatError(p, f"not a {fmt} file (ObsPy's {fmt} check refuses it)")
     if fmt == "MSEED":
@@ -244,6 +258,21 @@ def read_obspy(path: str | os.PathLike, *, format: str | None = None, units: str
     if not traces:
         raise FormatError(p, f"ObsPy read no traces from the {fmt} file")
     return Stream(traces)
+
+
+def _refused_kind(path: Path) -> str | None:
+    """Which of :data:`REFUSED_FORMATS` the file looks like, by its first bytes only (ObsPy's
+    own ``_is_pickle`` unpickles the file to decide; it is never called)."""
+    with open(path, "rb") as fh:
+        head = fh.read(256)
+    if head[:1] == b"\x80" and b"obspy" in head:
+        return "PICKLE"
+    text = head.lstrip().upper()
+    if text.startswith((b"BEGIN GSE2", b"WID2", b"DATA_TYPE")):
+        return "GSE2"
+    if text.startswith((b"WID1", b"BEGIN GSE1")):
+        return "GSE1"
+    return None
 
 
 def _accepts(path: Path, fmt: str) -> bool:

@@ -14,9 +14,7 @@ import csv
 import io
 import math
 import os
-import struct
 import zipfile
-import zlib
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -149,9 +147,7 @@ def read_npz(path: str | os.PathLike, *, sampling_rate: float | None = None,
     if not zipfile.is_zipfile(p):
         raise FormatError(p, "not a .npz archive (no zip structure)")
     traces = []
-    with reading(p, "NumPy .npz archive", errors=(zipfile.BadZipFile, zlib.error, EOFError,
-                                                   OSError, ValueError, struct.error,
-                                                   NotImplementedError)):
+    with reading(p, "NumPy .npz archive"):  # zipfile, zlib and numpy's header parser
         members = _npz_members(p)
     if not members:
         raise FormatError(p, "empty .npz archive")

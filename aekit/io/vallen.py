@@ -144,6 +144,8 @@ _TABLE_RULES: dict[str, tuple[str, list[tuple[str, str, bool, str]]]] = {
         ("Samples", "count", True, ""), ("DataFormat", "count", True, "")]),
     "trf_data": ("TRAI", [("TRAI", "count", True, ""), ("CTP", "count", False, "")]),
 }
+#: Largest setup XML accepted (bytes, decompressed): a real AMSY-6 setup is a few hundred kB.
+MAX_SETUP_XML_BYTES = 64 << 20
 #: Highest sample rate accepted in a tradb (Hz): 1 GHz is far above any AE transient recorder.
 MAX_SAMPLE_RATE = 1e9
 
@@ -299,18 +301,25 @@ def _inflate(path: Path, blob: bytes, what: str) -> bytes:
 
     Returns ``blob`` itself when it is not a zlib stream (some writers store the XML plain).
     """
-    bound = min(max_decoded_bytes(), DEFLATE_MAX_RATIO * len(blob) + 1024)
+    plausible = min(DEFLATE_MAX_RATIO * len(blob) + 1024, MAX_SETUP_XML_BYTES)
+    bound = min(max_decoded_bytes(), plausible)
     d = zlib.decompressobj()
+    parts, total, data = [], 0, blob
     try:
-        out = d.decompress(blob, bound + 1)
+        while data and not d.eof:  # in chunks: never more than the bound in memory
+            chunk = d.decompress(data, 1 << 22)
+            data = d.unconsumed_tail
+            total += len(chunk)
+            if total > bound:
+                check_decoded_size(path, total, what, plausible=plausible)
+            parts.append(chunk)
     except zlib.error:
-        return blob
-    if len(out) > bound or d.unconsumed_tail:
-        check_decoded_size(path, max(len(out), bound + 1), what,
-                           plausible=DEFLATE_MAX_RATIO * len(blob) + 1024)
+        if not parts:
+            return blob
+        raise FormatError(path, f"{what}: corrupted zlib stream") from None
     if not d.eof:
         raise FormatError(path, f"{what}: truncated zlib stream")
-    return out
+    return b"".join(parts)
 
 
 def read_vallen_settings(path: str | os.PathLike) -> dict[str, Any]:

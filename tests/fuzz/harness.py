@@ -6,9 +6,11 @@ used (``repr``, ``to_csv``, sums) so that a value that breaks later counts too. 
 in a worker process under a supervisor that enforces the contract of issue 13:
 
 * only :class:`aekit.errors.AEKitError` subclasses escape (anything else: ``escaped``);
-* no case takes over ``TIME_LIMIT_S`` (10 s; ``timeout``), nor over ``MEMORY_LIMIT_MB`` (1 GB)
-  above the worker's resting size (peak RSS per case, from ``/proc/self/status`` after
-  resetting the peak; ``memory``);
+* no case takes over ``TIME_LIMIT_S`` (10 s of CPU time of the worker, so that a loaded shared
+  machine does not turn slow cases into failures; a case that has not answered after
+  ``HANG_LIMIT_S`` of wall time is killed), nor over ``MEMORY_LIMIT_MB`` (1 GB) above the
+  worker's resting size (peak RSS per case, from ``/proc/self/status`` after resetting the
+  peak; ``memory``);
 * no process dies (a worker killed by a signal: ``died``).
 
 Outcomes that keep the contract are ``ok`` (read without error) and ``refused`` (an AEKitError).
@@ -45,6 +47,7 @@ from pathlib import Path
 import numpy as np
 
 TIME_LIMIT_S = 10.0
+HANG_LIMIT_S = 120.0
 MEMORY_LIMIT_MB = 1024.0
 #: Decoded-bytes limit the worker runs with (aekit.io.limits).
 WORKER_DECODED_LIMIT = "256M"
@@ -403,6 +406,10 @@ def _targets(seed_name: str) -> list[tuple[str, Callable]]:
     import aekit.io as aio
     from aekit.catalogue import read_catalogue
 
+    if seed_name == "__raise__":  # for the harness's own test
+        return [("raise", lambda p: 1 / 0)]
+    if seed_name == "__die__":
+        return [("die", lambda p: os.kill(os.getpid(), 11))]
     out: list[tuple[str, Callable]] = [("read", lambda p: aekit.read(p, sampling_rate=1e6))]
     kind = seed_name.split("-")[0]
     if kind == "pridb":
@@ -447,6 +454,7 @@ def run_one(path: str, seed_name: str) -> dict:
     base = _rss_mb("VmRSS")
     _peak_reset()
     t0 = time.perf_counter()
+    c0 = time.process_time()
     res = {"outcome": "ok", "error": "", "where": ""}
     refused = []
     for name, fn in _targets(seed_name):
@@ -467,12 +475,14 @@ def run_one(path: str, seed_name: str) -> dict:
     if res["outcome"] == "ok" and refused:
         res["outcome"] = "refused"
         res["error"] = "; ".join(refused)
-    res["seconds"] = time.perf_counter() - t0
+    res["wall_s"] = time.perf_counter() - t0
+    res["seconds"] = time.process_time() - c0
     res["peak_mb"] = max(_rss_mb("VmHWM") - base, 0.0)
     if res["outcome"] in GOOD and res["peak_mb"] > MEMORY_LIMIT_MB:
         res["outcome"] = "memory"
     if res["outcome"] in GOOD and res["seconds"] > TIME_LIMIT_S:
         res["outcome"] = "timeout"
+        res["error"] = f"{res['seconds']:.1f} s of CPU time"
     return res
 
 
@@ -527,18 +537,17 @@ class Supervisor:
         t0 = time.perf_counter()
         self._conn.send((os.fspath(case.path), case.seed_name))
         try:
-            ready = self._conn.poll(TIME_LIMIT_S * 3)
+            ready = self._conn.poll(HANG_LIMIT_S)
             if ready:
                 return self._conn.recv()
         except (EOFError, OSError):
             ready = False
-        code = None
+        self._proc.join(2.0)  # a worker that died closes the pipe: let it be reaped
         if self._proc.is_alive():
             self._proc.kill()
             self._proc.join(10)
-            out = {"outcome": "timeout", "error": f"killed after {TIME_LIMIT_S * 3:.0f} s"}
+            out = {"outcome": "timeout", "error": f"no answer after {HANG_LIMIT_S:.0f} s: killed"}
         else:
-            self._proc.join(10)
             code = self._proc.exitcode
             out = {"outcome": "died", "error": f"worker exit code {code}"}
         self._proc = None
@@ -567,12 +576,15 @@ class Report:
     seconds: float
     max_case_s: float
     max_peak_mb: float
+    heaviest: list = dataclasses.field(default_factory=list)
 
     def summary(self) -> str:
         lines = [f"seed {self.seed}: {self.cases} cases in {self.seconds:.0f} s; "
                  + ", ".join(f"{k} {self.outcomes.get(k, 0)}" for k in OUTCOMES),
-                 f"slowest case {self.max_case_s:.2f} s, largest peak RSS {self.max_peak_mb:.0f} "
-                 "MB above the worker's resting size"]
+                 f"slowest case {self.max_case_s:.2f} s of CPU, largest peak RSS "
+                 f"{self.max_peak_mb:.0f} MB above the worker's resting size"]
+        for mb, sec, i, name, ops in self.heaviest:
+            lines.append(f"  heavy case {i} [{name}]: {mb:.0f} MB, {sec:.2f} s CPU, ops={ops}")
         for name in sorted(self.by_seed):
             c = self.by_seed[name]
             lines.append(f"  {name:16s} " + " ".join(f"{k}={c[k]}" for k in OUTCOMES if c[k]))
@@ -584,7 +596,7 @@ class Report:
 
 def campaign(n_cases: int, seed: int = 0, *, work: str | os.PathLike | None = None,
              seeds: dict[str, Path] | None = None, only: Iterable[int] | None = None,
-             keep: bool = False, progress: bool = False) -> Report:
+             keep: bool = False, progress: bool = False, log=None) -> Report:
     """Run ``n_cases`` cases of campaign ``seed`` (or just the indices in ``only``)."""
     import tempfile
 
@@ -600,6 +612,7 @@ def campaign(n_cases: int, seed: int = 0, *, work: str | os.PathLike | None = No
         failures: list[dict] = []
         t0 = time.perf_counter()
         max_s = max_mb = 0.0
+        heavy: list = []
         indices = list(only) if only is not None else range(n_cases)
         bar = None
         if progress:
@@ -615,8 +628,19 @@ def campaign(n_cases: int, seed: int = 0, *, work: str | os.PathLike | None = No
                 max_s = max(max_s, res.get("seconds", 0.0))
                 if res.get("peak_mb") == res.get("peak_mb"):
                     max_mb = max(max_mb, res["peak_mb"])
+                    heavy.append((res["peak_mb"], res.get("seconds", 0.0), i, case.seed_name,
+                                  case.ops))
+                    heavy = sorted(heavy, reverse=True)[:5]
+                if log is not None and (i + 1) % 250 == 0:
+                    print(f"{time.strftime('%H:%M:%S')} {i + 1} cases: "
+                          + ", ".join(f"{k} {outcomes[k]}" for k in OUTCOMES), file=log,
+                          flush=True)
                 if res["outcome"] not in GOOD:
                     failures.append(dict(res, index=i, seed_name=case.seed_name, ops=case.ops))
+                    if log is not None:
+                        print(f"FAIL case {i} [{case.seed_name}] {res['outcome']} "
+                              f"{res.get('where', '')} {res['error'][:300]} ops={case.ops}",
+                              file=log, flush=True)
                     if keep:
                         continue
                 case.path.unlink(missing_ok=True)
@@ -627,7 +651,7 @@ def campaign(n_cases: int, seed: int = 0, *, work: str | os.PathLike | None = No
             if bar is not None:
                 bar.close()
         return Report(seed, len(indices), outcomes, by_seed, failures,
-                      time.perf_counter() - t0, max_s, max_mb)
+                      time.perf_counter() - t0, max_s, max_mb, heavy)
     finally:
         if not keep:
             shutil.rmtree(tmp, ignore_errors=True)
