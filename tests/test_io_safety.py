@@ -76,11 +76,12 @@ def test_cli_info_and_detect_on_a_pickle_run_nothing(tmp_path):
     p = _pickle_file(tmp_path / "rec.bin", target)
     env = dict(os.environ, PYTHONPATH=str(Path(aekit.__file__).parents[1]))
     for args in (["info", str(p)], ["detect", str(p), "-o", str(tmp_path / "c.csv"),
-                                    "--threshold", "1e-3V"]):
+                                    "--threshold", "100uV", "--hdt", "200us"]):
         r = subprocess.run([sys.executable, "-m", "aekit", *args], capture_output=True,
-                           text=True, env=env, timeout=120)
+                           text=True, env=env, timeout=300)
         assert r.returncode in (1, 2), (args, r.stderr)  # info exits 1 on an unreadable file
-        assert "Traceback" not in r.stderr, r.stderr
+        assert "Traceback" not in r.stderr and "usage:" not in r.stderr, r.stderr
+        assert str(p) in r.stderr or str(p) in r.stdout
         assert not target.exists()
 
 
@@ -274,3 +275,44 @@ def test_npy_is_memory_mapped_in_its_own_dtype(tmp_path):
     d = aio.read_npy(p, sampling_rate=1e6)[0].data
     assert d.dtype == np.float32 and d.dtype.isnative
     np.testing.assert_array_equal(d, x)
+
+
+def test_parquet_with_invalid_utf8_refused_at_read(tmp_path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    good = pa.array(["1", "2", "3"], type=pa.string())
+    bufs = good.buffers()
+    bad = pa.StringArray.from_buffers(3, bufs[1], pa.py_buffer(b"1\xff3"))
+    p = tmp_path / "bad.parquet"
+    pq.write_table(pa.table({"time": [0.0, 1.0, 2.0], "magnitude": [2.0, 2.5, 3.0],
+                             "channel": bad}), p)
+    with pytest.raises(FormatError, match="UTF-8|utf8|utf-8"):
+        aekit.read(p)
+    # a valid one still reads (by content: the name does not matter)
+    q = tmp_path / "good.bin"
+    pq.write_table(pa.table({"time": [0.0, 1.0], "magnitude": [2.0, 2.5],
+                             "channel": ["1", "2"]}), q)
+    from aekit.catalogue import read_catalogue
+
+    assert read_catalogue(q)["channel"].tolist() == ["1", "2"]
+
+
+def test_vallen_readers_print_nothing(shared_data, capfd):
+    d = shared_data / "vallen-steel-plate"
+    aio.read_vallen(d / "sample.pridb", d / "sample.tradb", d / "sample.trfdb")
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""  # no progress bars from vallenae
+
+
+@pytest.mark.parametrize("meta", [{"sampling_rate": np.array([1.0, 2.0])},
+                                  {"sampling_rate": np.array("fast")},
+                                  {"sampling_rate": np.array(np.inf)},
+                                  {"start_index": np.array(2.0**80), "sampling_rate": 1.0},
+                                  {"units": np.array(3.0), "sampling_rate": 1.0},
+                                  {"axis": np.array(["a", "b"]), "sampling_rate": 1.0}])
+def test_npz_metadata_members_checked(tmp_path, meta):
+    p = tmp_path / "m.npz"
+    np.savez(p, a=np.zeros(4), **meta)
+    with pytest.raises(FormatError, match="member"):
+        aio.read_npz(p)

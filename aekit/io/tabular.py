@@ -152,12 +152,29 @@ def read_npz(path: str | os.PathLike, *, sampling_rate: float | None = None,
     if not members:
         raise FormatError(p, "empty .npz archive")
     meta = {k: members.pop(k) for k in NPZ_RESERVED if k in members}
+
+    def scalar(key: str, kind: type):
+        a = np.asarray(meta[key])
+        if a.size != 1 or (kind is str) != (a.dtype.kind in "US"):
+            raise FormatError(p, f"member {key!r}: {a.dtype} of shape {a.shape}, not one "
+                                 f"{'text' if kind is str else 'number'}")
+        v = a.reshape(())[()]
+        if kind is str:
+            return str(v)
+        if a.dtype.kind not in "iuf" or not np.isfinite(v):
+            raise FormatError(p, f"member {key!r}: {v!r} is not a finite number")
+        if kind is int:
+            if float(v) != int(v) or abs(int(v)) > 2**62:
+                raise FormatError(p, f"member {key!r}: {v!r} is not an integer below 2**62")
+            return int(v)
+        return float(v)
+
     if sampling_rate is None and "sampling_rate" in meta:
-        sampling_rate = float(np.asarray(meta["sampling_rate"]).reshape(()))
+        sampling_rate = scalar("sampling_rate", float)
     if starttime is None:
-        starttime = float(np.asarray(meta["starttime"]).reshape(())) if "starttime" in meta else 0.0
+        starttime = scalar("starttime", float) if "starttime" in meta else 0.0
     if units is None:
-        units = str(np.asarray(meta["units"]).reshape(())) if "units" in meta else ""
+        units = scalar("units", str) if "units" in meta else ""
     if not members:
         raise FormatError(p, ".npz archive holds no channel arrays")
     checked = {name: _columns(arr, p, f"member {name!r}") for name, arr in members.items()}
@@ -166,18 +183,21 @@ def read_npz(path: str | os.PathLike, *, sampling_rate: float | None = None,
         names = [name] if members[name].ndim == 1 else [f"{name}:{j}"
                                                         for j in range(cols.shape[1])]
         traces += _traces(cols, names, fs, units, starttime, p)
-    axis = str(np.asarray(meta["axis"]).reshape(())) if "axis" in meta else "time"
+    axis = scalar("axis", str) if "axis" in meta else "time"
     if axis not in ("time", "step"):
         raise FormatError(p, f"member 'axis' is {axis!r}, not 'time' or 'step'")
     for tr in traces:
         tr.stats.axis = axis
         if "start_index" in meta:
             start = float(tr.stats.starttime)
-            tr.stats.start_index = int(np.asarray(meta["start_index"]).reshape(()))
-            tr.stats.starttime = start if "starttime" in meta else \
-                tr.stats.start_index * tr.stats.delta
+            tr.stats.start_index = scalar("start_index", int)
+            t0 = start if "starttime" in meta else tr.stats.start_index * tr.stats.delta
+            if not np.isfinite(t0) or not np.isfinite(t0 - tr.stats.start_index * tr.stats.delta):
+                raise FormatError(p, "members 'start_index' x 1/'sampling_rate' give no finite "
+                                     "start time")
+            tr.stats.starttime = t0
         if "step_every" in meta:
-            tr.stats.step_every = int(np.asarray(meta["step_every"]).reshape(()))
+            tr.stats.step_every = scalar("step_every", int)
     return Stream(traces)
 
 

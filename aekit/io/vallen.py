@@ -31,7 +31,7 @@ import pandas as pd
 
 from aekit.catalogue import Catalogue, make_catalogue
 from aekit.core import Stream
-from aekit.errors import FormatError
+from aekit.errors import FormatError, ParameterError
 from aekit.io._common import UV, check_file, make_trace, reading, sqlite_tables
 from aekit.io.limits import DEFLATE_MAX_RATIO, check_decoded_size, max_decoded_bytes
 
@@ -558,7 +558,11 @@ def read_tradb(path: str | os.PathLike, *, trai: int | list[int] | None = None,
     gains = _gain_by_channel(settings)
     if channel is not None:
         chans = channel if isinstance(channel, (list, tuple)) else [channel]
-        channel = [int(c) for c in chans]
+        try:
+            channel = [int(c) for c in chans]
+        except (TypeError, ValueError):
+            raise ParameterError("channel", channel, "channels are integers (or their "
+                                 "digits as text)") from None
     traces = []
     try:
         with reading(p, "Vallen tradb"):
