@@ -4,6 +4,8 @@ Usage (from the project root)::
 
     python benchmarks/fuzz_readers.py --cases 10000 --seed 13          # the long mode
     python benchmarks/fuzz_readers.py --seed 13 --only 4711 --keep /tmp/f   # reproduce one case
+    python benchmarks/fuzz_readers.py --cases 10000 --shard 0 2 &  # half of it, and the
+    python benchmarks/fuzz_readers.py --cases 10000 --shard 1 2    # other half
 
 Each case runs in a worker process under a supervisor (``tests/fuzz/harness.py``): only
 ``AEKitError`` may escape a reader, no case may take over 10 s or 1 GB, no process may die. The
@@ -34,12 +36,19 @@ def main(argv=None) -> int:
     ap.add_argument("--cases", type=int, default=10_000)
     ap.add_argument("--seed", type=int, default=13)
     ap.add_argument("--only", type=int, nargs="*", help="run just these case indices")
+    ap.add_argument("--shard", type=int, nargs=2, metavar=("K", "N"),
+                    help="run only the cases i with i %% N == K (to spread a campaign over "
+                         "processes; the shards' counts add up to the campaign's)")
     ap.add_argument("--keep", metavar="DIR", help="keep seeds and failing case files here")
     ap.add_argument("--json", metavar="FILE", help="write the report as JSON")
     args = ap.parse_args(argv)
     if args.keep:
         Path(args.keep).mkdir(parents=True, exist_ok=True)
-    rep = harness.campaign(args.cases, args.seed, work=args.keep, only=args.only,
+    only = args.only
+    if args.shard:
+        k, n = args.shard
+        only = [i for i in range(args.cases) if i % n == k]
+    rep = harness.campaign(args.cases, args.seed, work=args.keep, only=only,
                            keep=bool(args.keep), progress=sys.stderr.isatty(),
                            log=None if sys.stderr.isatty() else sys.stderr)
     print(f"{datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC, "
