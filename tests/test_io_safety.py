@@ -189,10 +189,10 @@ def _npz_bomb(path: Path, n: int) -> Path:
 
 
 def test_npz_bomb_refused_before_allocation(tmp_path):
-    n = 64 << 20  # 512 MiB of zeros in about 0.5 MB
+    n = 8 << 20  # 64 MiB of zeros in about 64 kB
     p = _npz_bomb(tmp_path / "bomb.npz", n)
     assert p.stat().st_size < (8 * n) / 500
-    with limits.decoded_bytes_limit("64M"):
+    with limits.decoded_bytes_limit("16M"):
         with pytest.raises(FormatError, match="over the limit") as exc:
             aio.read_npz(p, sampling_rate=1.0)
     assert str(p) in str(exc.value) and "'a'" in str(exc.value)

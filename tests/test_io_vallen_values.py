@@ -182,3 +182,19 @@ def test_trfdb_non_integer_ctp(tmp_path, shared_data):
     _set(p, "UPDATE trf_data SET CTP = 2.5 WHERE TRAI = 1")
     with pytest.raises(FormatError, match=r"table trf_data, row TRAI=1, field CTP: 2\.5"):
         aio.read_trfdb(p)
+
+
+def test_a_view_that_never_ends_is_stopped(tmp_path):
+    # the views vallenae reads are SQL stored in the file: a recursive CTE runs without end
+    p = _pridb(tmp_path / "v.pridb")
+    con = sqlite3.connect(p)
+    sql = con.execute("SELECT sql FROM sqlite_master WHERE name = 'view_ae_data'").fetchone()[0]
+    head, rest = sql.split("SELECT", 1)
+    i = rest.upper().index("FROM AE_DATA D")
+    con.execute("DROP VIEW view_ae_data")
+    con.execute(head + "WITH RECURSIVE r(i) AS (SELECT 1 UNION ALL SELECT i + 1 FROM r) SELECT"
+                + rest[:i] + "FROM r, " + rest[i + 5:])
+    con.commit()
+    con.close()
+    with pytest.raises(FormatError, match="interrupted"):
+        aio.read_pridb(p)

@@ -95,12 +95,32 @@ def _open(path: Path, kind: str):
                 db._timebase = db.globalinfo()["TimeBase"]
             if kind == "tradb":
                 db._data_format = 0
+    _limit_sql_work(path, db.connection())
     try:
         _validate(path, db)
     except BaseException:
         db.close()
         raise
     return db
+
+
+#: SQLite virtual-machine instructions a read may spend: a fixed allowance plus this many per
+#: byte of the file. The views that vallenae reads (``view_ae_data``, ...) are SQL stored in the
+#: file: a crafted view (a recursive CTE) would otherwise run without end.
+SQL_STEPS_BASE = 20_000_000
+SQL_STEPS_PER_BYTE = 200
+
+
+def _limit_sql_work(path: Path, con: sqlite3.Connection) -> None:
+    budget = SQL_STEPS_BASE + SQL_STEPS_PER_BYTE * path.stat().st_size
+    every = 100_000
+    spent = [0]
+
+    def tick() -> int:
+        spent[0] += every
+        return 1 if spent[0] > budget else 0  # non-zero aborts the statement
+
+    con.set_progress_handler(tick, every)
 
 
 # -- validation of the raw tables ------------------------------------------------------------
