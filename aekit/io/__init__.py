@@ -23,8 +23,9 @@ Nothing in a file is ever executed or unpickled: NumPy files are read with
 ``allow_pickle=False`` and ObsPy formats only from the allow-list
 :data:`~aekit.io.obspy_formats.SAFE_FORMATS` (miniSEED, SAC, SEG-Y, SU and ObsPy's ASCII
 formats; not GSE2, whose C decoder crashes on damaged files), each recognised by its own
-content check, never by ObsPy's auto-detection (which includes its PICKLE format). What a compressed or indexed file expands to is bounded before it is
-allocated (:mod:`aekit.io.limits`).
+content check, never by ObsPy's auto-detection (which includes its PICKLE format). What a
+compressed or indexed file expands to is bounded before it is allocated
+(:mod:`aekit.io.limits`).
 
 Units are converted here and nowhere else: lab waveforms are volts at the preamp input, hit
 tables follow :data:`aekit.catalogue.COLUMNS` (SI, dB only where the name says).
