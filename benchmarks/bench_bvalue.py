@@ -63,19 +63,19 @@ def main(argv=None) -> int:
     # compile / load the numba cache outside the timings
     t0 = time.perf_counter()
     for meth in ("mle", "bpositive", "lsq", "ib", "censored"):
-        bvalue(cat.iloc[:1000], meth, window=args.window, step=args.step, **opts.get(meth, {}))
+        bvalue(cat.iloc[:1000], meth, window=args.window, stride=args.step, **opts.get(meth, {}))
     bvalue(cat.iloc[:1000], window=args.window, mc="maxc", mc_per_window=True)
     warm = time.perf_counter() - t0
 
     rows = []
     results = {}
     for meth in ("mle", "bpositive", "lsq", "ib", "censored"):
-        t, res = _median_time(lambda m=meth: bvalue(cat, m, window=args.window, step=args.step,
+        t, res = _median_time(lambda m=meth: bvalue(cat, m, window=args.window, stride=args.step,
                                                     **opts.get(m, {})), args.repeat)
         results[meth] = res
         rows.append((f"aekit bvalue method={meth}", t, len(res)))
 
-    t, res = _median_time(lambda: bvalue(cat, "mle", window=args.window, step=args.step,
+    t, res = _median_time(lambda: bvalue(cat, "mle", window=args.window, stride=args.step,
                                          mc="maxc", mc_per_window=True), args.repeat)
     rows.append(("aekit bvalue method=mle, mc='maxc' per window", t, len(res)))
 

@@ -9,7 +9,7 @@ Synthetic Gutenberg-Richter samples with b = 1 above mc = 2.0: continuous magnit
 ``mc + Exp(b ln 10)`` (binning "continuous"), or continuous magnitudes from ``mc - dm/2`` rounded
 to the grid of ``dm`` = 0.05 (whole dB on the A_dB/20 scale) or 0.1. For each N in
 20 ... 10,000, ``R = min(--max-reps, --events / N)`` independent samples are laid end to end and
-evaluated in one :func:`aekit.stats.bvalue` call with ``window=N, step=N`` (the production
+evaluated in one :func:`aekit.stats.bvalue` call with ``window=N, stride=N`` (the production
 windowed path), so every estimator sees the same samples. Reported: bias = mean(b) - 1,
 RMSE = sqrt(mean((b - 1)^2)) and its Monte-Carlo standard error, the fraction of NaN windows,
 the cost per window in that call and the cost of one ``bvalue(sample)`` call on N events
@@ -95,11 +95,11 @@ def check_against_naive(m: np.ndarray, n: int, dm: float, got: dict) -> float:
 def run_bench(events: int, max_reps: int, calls: int, seed: int) -> dict:
     from aekit.stats import bvalue
 
-    bvalue(gr_sample(200, 0.05, np.random.default_rng(0)), window=20, step=20, delta_m=0.05,
+    bvalue(gr_sample(200, 0.05, np.random.default_rng(0)), window=20, stride=20, delta_m=0.05,
            mc=MC)                                   # warm-up (numba cache)
     for meth in METHODS:
         for dm in BINNINGS:
-            bvalue(gr_sample(200, dm, np.random.default_rng(0)), meth, window=50, step=50,
+            bvalue(gr_sample(200, dm, np.random.default_rng(0)), meth, window=50, stride=50,
                    **kwargs_for(meth, dm))
     rows = []
     worst_naive = 0.0
@@ -114,7 +114,7 @@ def run_bench(events: int, max_reps: int, calls: int, seed: int) -> dict:
                 data = m_clip if meth == "censored" else m
                 kw = kwargs_for(meth, dm)
                 t0 = time.perf_counter()
-                r = bvalue(data, meth, window=n, step=n, uncertainty="none", **kw)
+                r = bvalue(data, meth, window=n, stride=n, uncertainty="none", **kw)
                 t_win = (time.perf_counter() - t0) / reps
                 b = r.b.to_numpy()
                 got[meth] = b

@@ -152,7 +152,7 @@ m = mc + k * dm
 t0 = time.perf_counter()
 b = float(bvalue(m, delta_m=dm, mc=mc).b[0])
 t1 = time.perf_counter()
-r = bvalue(m, window=100, step=100, delta_m=dm, mc=mc, uncertainty="none")
+r = bvalue(m, window=100, stride=100, delta_m=dm, mc=mc, uncertainty="none")
 t2 = time.perf_counter()
 kb = k.sum(dtype=np.int64) / n
 want = math.log1p(1 / kb) / (dm * math.log(10))

@@ -65,8 +65,8 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--window", type=_number, default=None,
                    help="window: number of hits (--by hits) or width in time/step/strain; "
                         "default the whole catalogue")
-    p.add_argument("--step", type=_number, default=None,
-                   help="step between windows (default 1 hit; the window width otherwise)")
+    p.add_argument("--stride", "--step", dest="step", type=_number, default=None,
+                   help="stride between windows (default 1 hit; the window width otherwise); --step is an alias")
     p.add_argument("--by", choices=WINDOW_BY, default="hits", help="window unit")
     p.add_argument("--mc", type=_mc, default=None,
                    help="completeness magnitude, or min (default), maxc, bstab, ks")
@@ -155,10 +155,10 @@ def run(args: argparse.Namespace) -> int:
             raise ParameterError("window", window, "a window of hits is an integer")
         window = int(window)
         if step != int(step):
-            raise ParameterError("step", step, "a step of hits is an integer")
+            raise ParameterError("stride", step, "a stride of hits is an integer")
         step = int(step)
     table = forward_warnings("bvalue", lambda: bvalue(
-                   cat, method=args.method, window=window, step=step, by=args.by, mc=args.mc,
+                   cat, method=args.method, window=window, stride=step, by=args.by, mc=args.mc,
                    delta_m=args.delta_m, uncertainty=args.uncertainty, dmc=args.dmc,
                    mmax=args.mmax, lsq_bins=args.lsq_bins, fmd_bin=args.fmd_bin,
                    saturation_db=args.saturation_db, alpha1=args.alpha[0],

@@ -53,7 +53,7 @@ def add_bvalues(al: Aligned, x: str, window: int, step: int | None) -> None:
 
     sub = cat[np.isfinite(mags)]
     kw: dict[str, Any] = {"method": "lsq", "window": window,
-                          "step": max(1, window // 5) if step is None else step}
+                          "stride": max(1, window // 5) if step is None else step}
     if infer_delta_m(sub["magnitude"].to_numpy(np.float64)) == 0:
         # continuous magnitudes (Mw, log10 A/A_ref): the LSQ fit needs a histogram interval;
         # use the lab's 1 dB = 0.05 so that all catalogues are fitted alike
