@@ -190,8 +190,7 @@ def lab_part(folder: Path) -> tuple[Any, dict[str, Any]]:
 
 
 # -- 2. DEM ----------------------------------------------------------------------------------
-def dem_part(folder: Path, n_particles: int, sensor: str, progress: bool,
-             force: bool = False) -> tuple[dict, dict]:
+def dem_part(folder: Path, n_particles: int, sensor: str, progress: bool) -> tuple[dict, dict]:
     """Run the paper's test on a reduced specimen into ``folder`` (as ``aekit simulate`` does).
 
     The run folder is the one a user gets from ``aekit simulate --sensors paper --mtm``
@@ -205,7 +204,7 @@ def dem_part(folder: Path, n_particles: int, sensor: str, progress: bool,
     scene = longmaxi_shale(n_particles=int(n_particles), seed=DEM_SEED, sensors=True, mtm=True,
                            joints=True)
     run_to_folder(scene, folder, progress=progress, threads=None, max_steps=None, resume=None,
-                  history_format="csv", force=force)
+                  history_format="csv", force=True)  # the demo owns its folder (guarded above)
     run = json.loads((folder / "summary.json").read_text())
     history = pd.read_csv(folder / "history.csv")
     pvbm_all = read_catalogue(folder / "pvbm_hits.parquet")
@@ -269,7 +268,7 @@ def run_demo(output: str | Path = "aekit-report", *, n_particles: int = DEFAULT_
     result.catalogues["lab"] = lab_cat
     curves, history, comp = {}, None, None
     if dem:
-        d, dem_summary = dem_part(folder / "dem", n_particles, sensor, progress, force=force)
+        d, dem_summary = dem_part(folder / "dem", n_particles, sensor, progress)
         result.summary["dem"] = dem_summary
         result.catalogues.update(d["catalogues"])
         history = d["history"]
