@@ -115,8 +115,10 @@ def test_cli_says_why_a_table_is_empty(hits, tmp_path, capsys):
     path, cat = hits
     assert main(["bvalue", str(path), "--window", str(len(cat) + 1), "--quiet"]) == 0
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == [f"aekit bvalue: warning: empty table: the catalogue has {len(cat)} row(s), "
-                   f"fewer than one window of {len(cat) + 1} hits"]
+    # one line, the reason: the window is longer than the catalogue (said by the library, so
+    # the command does not add its own "empty table" line)
+    assert len(err) == 1 and err[0].startswith("aekit bvalue: warning: "), err
+    assert f"window of {len(cat) + 1} events is longer than the {len(cat)} events" in err[0]
     # a table with b-values gets no such line
     assert main(["bvalue", str(path), "--window", "100", "--quiet"]) == 0
     assert capsys.readouterr().err == ""

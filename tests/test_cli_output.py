@@ -55,8 +55,12 @@ def test_folder_output_that_is_a_file(tmp_path, capsys):
     assert code == 2 and "exists and is not a folder" in err, err
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
 def test_read_only_folder(rec, tmp_path, capsys):
+    if os.geteuid() == 0:
+        # root ignores permission bits (CI runs as root); sysfs refuses new files even to root
+        code, err = _run(rec, Path("/sys") / "b.csv", capsys)
+        assert code == 2 and "not writable" in err
+        return
     ro = tmp_path / "ro"
     ro.mkdir()
     ro.chmod(0o555)

@@ -79,8 +79,12 @@ def guard_output(paths: Iterable[Path], force: bool, option: str = "--output") -
                              "choose another output)")
 
 
-def forward_warnings(command: str, func: Callable[[], Any]) -> Any:
-    """Run ``func``; print every warning it emits as one line ``aekit CMD: warning: ...``."""
+def forward_warnings(command: str, func: Callable[[], Any],
+                     shown: list[str] | None = None) -> Any:
+    """Run ``func``; print every warning it emits as one line ``aekit CMD: warning: ...``.
+
+    The texts printed are appended to ``shown`` when it is given (so that a command does not
+    repeat a reason the library already gave)."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         result = func()
@@ -90,4 +94,6 @@ def forward_warnings(command: str, func: Callable[[], Any]) -> Any:
         if text not in seen:
             seen.add(text)
             print(f"aekit {command}: warning: {text}", file=sys.stderr)
+            if shown is not None:
+                shown.append(text)
     return result

@@ -157,6 +157,7 @@ def run(args: argparse.Namespace) -> int:
         if step != int(step):
             raise ParameterError("stride", step, "a stride of hits is an integer")
         step = int(step)
+    shown: list[str] = []
     table = forward_warnings("bvalue", lambda: bvalue(
                    cat, method=args.method, window=window, stride=step, by=args.by, mc=args.mc,
                    delta_m=args.delta_m, uncertainty=args.uncertainty, dmc=args.dmc,
@@ -164,8 +165,11 @@ def run(args: argparse.Namespace) -> int:
                    saturation_db=args.saturation_db, alpha1=args.alpha[0],
                    alpha2=args.alpha[1], unbiased=args.unbiased, n_boot=args.n_boot,
                    seed=args.seed, mc_per_window=args.mc_per_window,
-                   mc_options={"correction": args.mc_correction} if args.mc == "maxc" else None))
+                   mc_options={"correction": args.mc_correction} if args.mc == "maxc" else None),
+        shown)
     why = _empty_reason(table, cat, window, args.by)
+    if why and not len(table) and any("window" in t for t in shown):
+        why = ""  # the library has said why already (a window longer than the catalogue)
     if why:
         print(f"aekit bvalue: warning: {why}", file=sys.stderr)
     if not args.quiet:
