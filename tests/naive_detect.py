@@ -87,7 +87,8 @@ def naive_detect(x, threshold, *, fs, hdt, pdt=None, hlt=0, max_duration=None,
         for i in range(first, last + 1):
             s2 += (x[i] * ac) ** 2
             s1 += abs(x[i]) * ac
-        amp = abs(x[p]) * ac
+        # AEwin AMP: the largest |x| of the hit whatever the PDT (PDT sets p for rise/CTP only)
+        amp = max(abs(x[i]) for i in range(first, last + 1)) * ac
         amp_db = 20 * math.log10(amp / ref)
         counts = positive_crossings(x, thr_raw, first, last)
         duration = (last - first) * dt
@@ -113,7 +114,10 @@ def naive_detect(x, threshold, *, fs, hdt, pdt=None, hlt=0, max_duration=None,
 
 
 def naive_spectrum(w, fs):
-    """Peak and magnitude-weighted centroid from a direct DFT (no FFT) of w zero-padded to 2^k."""
+    """Peak and magnitude-weighted centroid from a direct DFT (no FFT) of w - mean(w) zero-padded
+    to 2^k."""
+    mean = sum(float(v) for v in w) / len(w)
+    w = [float(v) - mean for v in w]
     nfft = 1
     while nfft < len(w):
         nfft *= 2
@@ -128,4 +132,6 @@ def naive_spectrum(w, fs):
     freqs = [k * fs / nfft for k in range(len(mags))]
     kmax = max(range(len(mags)), key=lambda k: (mags[k], -k))
     total = sum(mags)
+    if total == 0:
+        return math.nan, math.nan       # nothing but DC (e.g. a one-sample hit)
     return freqs[kmax], sum(f * m for f, m in zip(freqs, mags)) / total

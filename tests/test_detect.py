@@ -123,6 +123,10 @@ def test_spectral_features_against_direct_dft():
     assert len(cat) == len(ref) > 20
     for k, r in enumerate(ref[:40]):
         fp, fc = naive_spectrum(list(r["waveform"]), FS)
+        if math.isnan(fp):
+            assert math.isnan(float(cat.frequency_peak[k])), k
+            assert math.isnan(float(cat.frequency_centroid[k])), k
+            continue
         assert float(cat.frequency_peak[k]) == pytest.approx(fp, rel=1e-12, abs=1e-9)
         assert float(cat.frequency_centroid[k]) == pytest.approx(fc, rel=1e-9)
 
@@ -154,6 +158,7 @@ def test_all_chunk_splits_equal_whole():
         else:               # the same path without building a Catalogue per call
             parts = [det._feed_cols(x[:k]), det._feed_cols(x[k:k + 37]),
                      det._feed_cols(x[k + 37:]), det._flush_cols()]
+            parts = [p for p in parts if p is not None]     # None: nothing finished
             got = pd.DataFrame({c: np.concatenate([p[c] for p in parts]) for c in parts[0]})
             got = pd.DataFrame(make_catalogue(got, source="detected"))
         pd.testing.assert_frame_equal(got, df_whole, check_exact=True)
@@ -182,7 +187,10 @@ def test_constant_signal_without_max_duration_and_below_threshold():
     assert float(cat.duration[0]) == 499 / FS
     assert int(cat.counts[0]) == 0 and float(cat.frequency_avg[0]) == 0.0
     assert float(cat.rms[0]) == 2.0
-    assert float(cat.frequency_peak[0]) == 0.0
+    # pure DC has no AE spectrum: NaN, not the sidelobes of the zero-padded box (issue 14 saw
+    # a 36.5 kHz centroid for a DC offset above threshold)
+    assert math.isnan(float(cat.frequency_peak[0]))
+    assert math.isnan(float(cat.frequency_centroid[0]))
     assert len(run(np.full(500, 0.999), 1.0, hdt=10)) == 0
     assert len(run(np.zeros(500), 1e-9, hdt=10)) == 0
 
@@ -233,15 +241,16 @@ def test_hlt_lockout_boundary(origin):
 
 
 def test_pdt_freezes_the_peak():
-    """Peaks growing every 8 samples: PDT 7 keeps the first, PDT 8 follows them all."""
+    """Peaks growing every 8 samples: PDT 7 keeps the first, PDT 8 follows them all (each new
+    peak restarts the PDT timer). The amplitude is the hit maximum whatever the PDT (AEwin AMP)."""
     x = np.zeros(100)
     for k, a in enumerate((1.5, 2.0, 2.5, 3.0)):
         x[10 + 8 * k] = a
-    for pdt, peak_at, amp in ((7, 10, 1.5), (8, 34, 3.0), (None, 34, 3.0)):
+    for pdt, peak_at in ((7, 10), (8, 34), (None, 34)):
         cat = run(x, 1.0, hdt=20, pdt=pdt)
         assert len(cat) == 1
         assert float(cat.rise_time[0]) == (peak_at - 10) / FS, pdt
-        assert float(cat.amplitude[0]) == amp
+        assert float(cat.amplitude[0]) == 3.0
         assert int(cat.counts_to_peak[0]) == (peak_at - 10) // 8 + 1
         assert int(cat.counts[0]) == 4
 

@@ -47,7 +47,7 @@ def test_cli_csv_output_and_steps(tmp_path):
     np.save(src, x)
     out = tmp_path / "hits.csv"
     assert main(["detect", str(src), "--sampling-rate", "5e7", "--units", "m/s",
-                 "--threshold", "0.002", "--hdt", "40 steps", "-o", str(out), "--quiet"]) == 0
+                 "--threshold", "0.002m/s", "--hdt", "40 steps", "-o", str(out), "--quiet"]) == 0
     cat = read_catalogue(out)
     ref = naive_detect(x, 0.002, fs=5e7, hdt=40, ref=1.0, energy_scale=1.0)
     assert cat.step.tolist() == [r["step"] for r in ref]

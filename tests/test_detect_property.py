@@ -62,6 +62,10 @@ def test_random_chunking_gives_identical_catalogue(x, p, cuts):
     edges = sorted({0, x.size, *[c for c in cuts if c <= x.size]})
     parts = [det._feed_cols(x[a:b]) for a, b in zip(edges[:-1], edges[1:])]
     parts.append(det._flush_cols())
+    parts = [q for q in parts if q is not None]     # None: nothing finished in that chunk
+    if not parts:
+        assert len(whole) == 0
+        return
     cols = {c: np.concatenate([q[c] for q in parts]) for c in parts[0]}
     got = pd.DataFrame(make_catalogue(cols, source="detected"))
     pd.testing.assert_frame_equal(got, whole, check_exact=True)

@@ -35,7 +35,8 @@ ST_CTP = 5          # positive crossings up to and including the peak
 ST_REARM = 6        # first global index at which a new hit may start (HLT lockout)
 ST_PREV_ABOVE = 7   # 1 if the previous sample was >= +threshold (for positive crossings)
 ST_MASKED = 8       # number of non-finite samples masked so far
-ST_SIZE = 9
+ST_SAT = 9          # 1 if the open hit has a sample at or beyond full scale
+ST_SIZE = 10
 
 # --- float state (float64 array) -------------------------------------------------------------
 SF_PEAK = 0         # |x| at the peak (raw units)
@@ -43,7 +44,8 @@ SF_S2 = 1           # running sum of x^2 from the first crossing (raw units)
 SF_S1 = 2           # running sum of |x|
 SF_S2_LAST = 3      # the sums up to and including the last crossing
 SF_S1_LAST = 4
-SF_SIZE = 5
+SF_AMAX = 5         # largest |x| of the open hit (the amplitude, whatever the PDT)
+SF_SIZE = 6
 
 # --- parameters (int64 array) ----------------------------------------------------------------
 P_HDT = 0           # samples
@@ -54,10 +56,10 @@ P_MASK = 4          # 1: non-finite samples are masked (treated as 0), 0: they s
 P_SIZE = 5
 
 # --- output columns --------------------------------------------------------------------------
-OI_FIRST, OI_LAST, OI_PEAK, OI_COUNTS, OI_CTP, OI_CUT = range(6)
-OI_SIZE = 6
-OF_PEAK, OF_S2, OF_S1 = range(3)
-OF_SIZE = 3
+OI_FIRST, OI_LAST, OI_PEAK, OI_COUNTS, OI_CTP, OI_CUT, OI_SAT = range(7)
+OI_SIZE = 7
+OF_PEAK, OF_S2, OF_S1, OF_AMAX = range(4)
+OF_SIZE = 4
 
 # --- return status ---------------------------------------------------------------------------
 STATUS_DONE = 0
@@ -115,12 +117,21 @@ def scan_int(x, hi, lo, flags, B, b0, b1):
 
 
 @njit
-def process_chunk(x, flags, B, g0, start, par, hi, lo, st, sf, out_i, out_f):
+def process_chunk(x, flags, B, g0, start, par, hi, lo, sat, st, sf, out_i, out_f):
     """Run the hit state machine over ``x[start:]`` (global index of ``x[0]`` is ``g0``).
 
     ``hi``/``lo`` are the threshold and its negative in the dtype of ``x`` (floats; for float32
     rounded up so that ``x >= hi`` iff ``float64(x) >= threshold``) or as int64 (integer data,
-    ``hi = ceil(threshold)``). Finished hits are written to ``out_i``/``out_f``.
+    ``hi = ceil(threshold)``). ``sat`` is the full scale in raw units as float64 (``inf``: not
+    known): a hit with a sample ``|x| >= sat`` is flagged saturated. Finished hits are written to
+    ``out_i``/``out_f``.
+
+    Inside an open hit a block with crossings is first tried in one pass that only adds up the
+    block (sums in the same sequential order as the sample-by-sample rule, so the results are
+    bit-identical): it is accepted when no gap between crossings exceeds HDT, no crossing passes
+    max duration, there is no non-finite sample and the PDT peak cannot move (the block's maximum
+    is not above the current peak, or the PDT has passed). Otherwise the block is redone sample by
+    sample.
 
     Returns ``(n_out, status, pos)``: ``status`` 0 when the chunk is done, 1 when the output is
     full (call again with ``start=pos``), 2 on a non-finite sample at local index ``pos`` (when
@@ -144,15 +155,18 @@ def process_chunk(x, flags, B, g0, start, par, hi, lo, st, sf, out_i, out_f):
     rearm = st[ST_REARM]
     prev_above = st[ST_PREV_ABOVE]
     masked = st[ST_MASKED]
+    satf = st[ST_SAT]
     pv = sf[SF_PEAK]
     s2 = sf[SF_S2]
     s1 = sf[SF_S1]
     s2l = sf[SF_S2_LAST]
     s1l = sf[SF_S1_LAST]
+    amax = sf[SF_AMAX]
 
     n_out = 0
     status = STATUS_DONE
     j = start
+    slow_end = -1   # local index up to which blocks go sample by sample (a fast try failed)
     while j < n:
         if n_out >= cap:
             status = STATUS_FULL
@@ -167,17 +181,19 @@ def process_chunk(x, flags, B, g0, start, par, hi, lo, st, sf, out_i, out_f):
                 out_i[n_out, OI_COUNTS] = counts
                 out_i[n_out, OI_CTP] = ctp
                 out_i[n_out, OI_CUT] = 0
+                out_i[n_out, OI_SAT] = satf
                 out_f[n_out, OF_PEAK] = pv
                 out_f[n_out, OF_S2] = s2l
                 out_f[n_out, OF_S1] = s1l
+                out_f[n_out, OF_AMAX] = amax
                 n_out += 1
                 in_hit = 0
                 rearm = last + gap
                 continue
             b = j // B
+            e = min((b + 1) * B, n)
             if flags[b] == 0:
                 # quiet block: no crossing here, only the sums move (in case the hit goes on)
-                e = min((b + 1) * B, n)
                 stop = last + hdt + 1 - g0  # the hit is decided there if nothing crosses
                 if stop <= e:
                     prev_above = 0
@@ -190,6 +206,54 @@ def process_chunk(x, flags, B, g0, start, par, hi, lo, st, sf, out_i, out_f):
                 prev_above = 0
                 j = e
                 continue
+            if j >= slow_end:
+                # fast try of the block [j, e): local copies, committed only if it is valid
+                t2 = s2
+                t1 = s1
+                t2l = s2l
+                t1l = s1l
+                lastc = last
+                maxgap = np.int64(0)
+                cnt = np.int64(0)
+                pa = prev_above
+                bmax = 0.0
+                ok = True
+                for k in range(j, e):
+                    v = x[k]
+                    fv = np.float64(v)
+                    a = abs(fv)
+                    if not (a < inf):
+                        ok = False
+                        break
+                    t2 += fv * fv
+                    t1 += a
+                    bmax = a if a > bmax else bmax
+                    above = v >= hi
+                    if above or v <= lo:
+                        gk = g0 + k
+                        d = gk - lastc
+                        maxgap = d if d > maxgap else maxgap
+                        lastc = gk
+                        t2l = t2
+                        t1l = t1
+                    if above and pa == 0:
+                        cnt += 1
+                    pa = 1 if above else 0
+                if ok and maxgap <= hdt and (maxdur < 0 or lastc - first <= maxdur) and \
+                        (bmax <= pv or (pdt >= 0 and g - peak > pdt)):
+                    s2 = t2
+                    s1 = t1
+                    s2l = t2l
+                    s1l = t1l
+                    last = lastc
+                    counts += cnt
+                    amax = bmax if bmax > amax else amax
+                    if bmax >= sat:
+                        satf = 1
+                    prev_above = pa
+                    j = e
+                    continue
+                slow_end = e
             v = x[j]
             fv = np.float64(v)
             if not (abs(fv) < inf):
@@ -209,9 +273,11 @@ def process_chunk(x, flags, B, g0, start, par, hi, lo, st, sf, out_i, out_f):
                 out_i[n_out, OI_COUNTS] = counts
                 out_i[n_out, OI_CTP] = ctp
                 out_i[n_out, OI_CUT] = 1
+                out_i[n_out, OI_SAT] = satf
                 out_f[n_out, OF_PEAK] = pv
                 out_f[n_out, OF_S2] = s2l
                 out_f[n_out, OF_S1] = s1l
+                out_f[n_out, OF_AMAX] = amax
                 n_out += 1
                 in_hit = 0
                 rearm = g
@@ -222,6 +288,10 @@ def process_chunk(x, flags, B, g0, start, par, hi, lo, st, sf, out_i, out_f):
             above = v >= hi
             if above and prev_above == 0:
                 counts += 1
+            if a > amax:
+                amax = a
+            if a >= sat:
+                satf = 1
             if a > pv and (pdt < 0 or g - peak <= pdt):
                 pv = a
                 peak = g
@@ -260,6 +330,8 @@ def process_chunk(x, flags, B, g0, start, par, hi, lo, st, sf, out_i, out_f):
                     peak = first
                     a = abs(fv)
                     pv = a
+                    amax = a
+                    satf = 1 if a >= sat else 0
                     s2 = fv * fv
                     s1 = a
                     s2l = s2
@@ -286,9 +358,11 @@ def process_chunk(x, flags, B, g0, start, par, hi, lo, st, sf, out_i, out_f):
     st[ST_REARM] = rearm
     st[ST_PREV_ABOVE] = prev_above
     st[ST_MASKED] = masked
+    st[ST_SAT] = satf
     sf[SF_PEAK] = pv
     sf[SF_S2] = s2
     sf[SF_S1] = s1
     sf[SF_S2_LAST] = s2l
     sf[SF_S1_LAST] = s1l
+    sf[SF_AMAX] = amax
     return n_out, status, j

@@ -11,10 +11,12 @@ Rules, in integer samples (``docs/theory_detect.md`` has the sources and the cho
 * Max duration: a crossing with ``i - f > max_duration`` ends the hit (``cut`` is True) and starts
   the next hit at ``i`` at once (no lockout), as AEwin does on continuous signals. So
   ``duration <= max_duration`` always.
-* PDT: the peak is the first sample of largest ``|x|``, but a larger value at ``i`` replaces the
-  current peak ``p`` only if ``i - p <= PDT``; once PDT passes without a larger value the peak is
-  frozen. No PDT (``None``, Vallen): the peak is the maximum of the hit. The amplitude is the
-  value at that peak (AEwin: "PDT ... for rise time and peak amplitude measurement").
+* PDT (AEwin): the *peak* is the first sample of largest ``|x|``, but a larger value at ``i``
+  replaces the current peak ``p`` only if ``i - p <= PDT``: every new peak restarts the PDT
+  timer, and once PDT passes without a larger value the peak is frozen. The PDT peak defines
+  the rise time and counts to peak. The **amplitude is the largest ``|x|`` of the whole hit,
+  whatever the PDT** (as the AEwin hardware reports AMP: ``docs/theory_detect.md``, section
+  "PDT"). No PDT (``None``, Vallen): the peak is the maximum of the hit.
 * HLT: after a hit that ended normally, no hit may start for HLT samples. ``hlt_origin="hdt"``
   (default; AEwin/jove1): counted from the end of the HDT window, so the next hit may start at
   ``last + HDT + HLT + 1``. ``hlt_origin="last"`` (r4w): counted from the last crossing, next
@@ -28,6 +30,7 @@ import math
 import mmap
 import os
 import threading
+import warnings
 from typing import Any
 
 import numpy as np
@@ -36,14 +39,15 @@ from aekit.catalogue import Catalogue, make_catalogue
 from aekit.errors import ParameterError
 from aekit.hits import _kernels as K
 from aekit.hits.features import (EU, db_reference_for, next_pow2, parse_threshold, parse_time,
-                                 spectral_rows)
+                                 spectral_rows, to_float, to_int)
 
 __all__ = ["HitDetector", "detect", "HIT_COLUMNS"]
 
 #: Columns of a detected catalogue, in order (``cut``: ended by max duration).
 HIT_COLUMNS = ("time", "step", "channel", "amplitude", "amplitude_db", "rise_time", "duration",
                "counts", "counts_to_peak", "energy", "signal_strength", "rms", "asl",
-               "frequency_avg", "frequency_peak", "frequency_centroid", "magnitude", "cut")
+               "frequency_avg", "frequency_peak", "frequency_centroid", "magnitude", "cut",
+               "saturated")
 
 _BLOCK = 512            # samples per scan block
 _OUT_CAP = 4096         # hits per kernel call before it returns to empty its buffer
@@ -133,7 +137,19 @@ class HitDetector:
         channel and sample index. ``True``: such samples count as 0 (never a crossing, nothing to
         the sums, 0 in spectra and waveforms); how many is in ``attrs["settings"]``.
     spectra : bool
-        Compute frequency_peak / frequency_centroid (one FFT per hit); ``False`` leaves NaN.
+        Compute frequency_peak / frequency_centroid (one FFT per hit, of the hit minus its mean);
+        ``False`` leaves NaN.
+    spectrum_window : float, str or None
+        Spectra from at most this much of each hit, from its first crossing (``"4096 samples"``,
+        ``"1ms"``); ``None`` (default): the whole hit. A bound keeps the cost per hit and the
+        samples kept of an open hit bounded on dense signals, as AEwin's FFT features come from
+        the fixed-length waveform record (``docs/accuracy.md`` gives the error).
+    full_scale : float or None
+        Largest magnitude the ADC can record, in the raw units of the samples (before ``calib``);
+        a hit with a sample at or beyond it is flagged in the ``saturated`` column (clipped).
+        Default: ``stats.full_scale`` for :meth:`for_trace`, else the dtype's limit for integer
+        samples (32767 for int16) and none (never flagged) for floats. A threshold above it
+        warns (no hit could be detected).
     centroid : {"magnitude", "power"}
         Weights of the frequency centroid.
     threads : int or None
@@ -164,11 +180,12 @@ class HitDetector:
                  origin_time: float = 0.0, keep_waveforms: bool = False,
                  pretrigger: float | str = "256 samples", mask_nonfinite: bool = False,
                  spectra: bool = True, centroid: str = "magnitude", threads: int | None = 1,
-                 axis: str = "time", source_file: str | None = None):
-        fs = float(sampling_rate)
+                 axis: str = "time", source_file: str | None = None,
+                 spectrum_window: float | str | None = None, full_scale: float | None = None):
+        fs = to_float("sampling_rate", sampling_rate)
         if not (fs > 0 and math.isfinite(fs)):
             raise ParameterError("sampling_rate", sampling_rate, "must be a positive rate in Hz")
-        calib = float(calib)
+        calib = to_float("calib", calib)
         if not (calib > 0 and math.isfinite(calib)):
             raise ParameterError("calib", calib, "must be a finite, positive factor (a negative "
                                                  "one would swap the polarity of the counts)")
@@ -176,7 +193,9 @@ class HitDetector:
         self.delta = 1.0 / fs
         self.units = str(units or "")
         self.calib = calib
-        self.gain_db = float(gain_db)
+        self.gain_db = to_float("gain_db", gain_db)
+        if not math.isfinite(self.gain_db):
+            raise ParameterError("gain_db", gain_db, "must be finite")
         self.db_reference = db_reference_for(self.units, db_reference)
         self.threshold = parse_threshold(threshold, units=self.units, gain_db=self.gain_db,
                                          db_reference=db_reference)
@@ -193,6 +212,20 @@ class HitDetector:
             raise ParameterError("hlt_origin", hlt_origin, "must be 'hdt' or 'last'")
         self.hlt_origin = hlt_origin
         self.pretrigger_s, self.pretrigger = parse_time(pretrigger, "pretrigger", fs)
+        self.spectrum_window_s, self.spectrum_window = parse_time(
+            spectrum_window, "spectrum_window", fs, allow_none=True)
+        if self.spectrum_window is not None and self.spectrum_window < 1:
+            raise ParameterError("spectrum_window", spectrum_window, "must be at least one sample")
+        if full_scale is not None:
+            full_scale = to_float("full_scale", full_scale)
+            if not (full_scale > 0):
+                raise ParameterError("full_scale", full_scale, "must be a positive level")
+        self.full_scale = full_scale
+        if full_scale is not None and math.isfinite(full_scale) and \
+                self.threshold / calib > full_scale:
+            warnings.warn(f"channel {channel!r}: threshold {self.threshold:g} {self.units} is "
+                          f"above the full scale of the samples ({full_scale * calib:g} "
+                          f"{self.units}); no hit can be detected", UserWarning, stacklevel=2)
         if centroid not in ("magnitude", "power"):
             raise ParameterError("centroid", centroid, "must be 'magnitude' or 'power'")
         self.centroid = centroid
@@ -200,14 +233,16 @@ class HitDetector:
             self.energy_scale = 1.0 / EU if self.units == "V" else 1.0
             default_unit = "eu" if self.units == "V" else f"({self.units or 'unit'})^2 s"
         else:
-            self.energy_scale = float(energy_scale)
+            self.energy_scale = to_float("energy_scale", energy_scale)
             if not (self.energy_scale > 0 and math.isfinite(self.energy_scale)):
                 raise ParameterError("energy_scale", energy_scale, "must be a positive factor")
             default_unit = f"{self.energy_scale:g} x ({self.units or 'unit'})^2 s"
         self.energy_unit = energy_unit or default_unit
         self.channel = str(channel)
-        self.start_index = int(start_index)
-        self.origin_time = float(origin_time)
+        self.start_index = to_int("start_index", start_index)
+        self.origin_time = to_float("origin_time", origin_time)
+        if not math.isfinite(self.origin_time):
+            raise ParameterError("origin_time", origin_time, "must be finite")
         self.keep_waveforms = bool(keep_waveforms)
         self.mask_nonfinite = bool(mask_nonfinite)
         self.spectra = bool(spectra)
@@ -221,11 +256,20 @@ class HitDetector:
                               1 if self.mask_nonfinite else 0], dtype=np.int64)
         self._st = np.zeros(K.ST_SIZE, dtype=np.int64)
         self._sf = np.zeros(K.SF_SIZE, dtype=np.float64)
-        self._out_i = np.zeros((_OUT_CAP, K.OI_SIZE), dtype=np.int64)
-        self._out_f = np.zeros((_OUT_CAP, K.OF_SIZE), dtype=np.float64)
+        # output buffers: np.empty (not zeros) so that a detector costs no page faults up front
+        # (a Stream of many short traces builds one per trace)
+        self._out_i = np.empty((_OUT_CAP, K.OI_SIZE), dtype=np.int64)
+        self._out_f = np.empty((_OUT_CAP, K.OF_SIZE), dtype=np.float64)
         self._g = 0                       # samples consumed so far
-        self._pieces: list[tuple[int, np.ndarray]] = []   # retained tail: (global start, raw)
+        # retained raw samples of the open hit (and the pretrigger) as float64: global range
+        # [_tb_start, _tb_start + _tb_len) at _tb[_tb_head:]; grown by doubling and compacted,
+        # so keeping the tail costs amortised O(1) per sample whatever the chunk size
+        self._tb = np.zeros(0, dtype=np.float64)
+        self._tb_head = 0
+        self._tb_len = 0
+        self._tb_start = 0
         self._need_tail = self.spectra or self.keep_waveforms
+        self._sat_cache: dict[np.dtype, float] = {}
         self._broken = False
         self._flushed = False
 
@@ -248,6 +292,8 @@ class HitDetector:
         opts = dict(sampling_rate=s.sampling_rate, units=s.units or "", calib=s.calib,
                     gain_db=s.gain_db, channel=s.channel, start_index=s.start_index,
                     origin_time=s.origin_time, axis=s.axis, source_file=s.get("source_file"))
+        if s.get("full_scale") is not None:
+            opts["full_scale"] = s.get("full_scale")
         opts.update(kwargs)
         return cls(threshold, **opts)
 
@@ -301,10 +347,14 @@ class HitDetector:
     def _gather(self, gs: int, ge: int, x: np.ndarray, g0: int) -> np.ndarray:
         """Calibrated float64 samples of global range [gs, ge) from the tail and the chunk."""
         out = np.zeros(ge - gs, dtype=np.float64)
-        for ps, arr in [*self._pieces, (g0, x)]:
-            a, b = max(gs, ps), min(ge, ps + arr.size)
-            if a < b:
-                out[a - gs:b - gs] = arr[a - ps:b - ps]
+        ts, tn = self._tb_start, self._tb_len
+        a, b = max(gs, ts), min(ge, ts + tn)
+        if a < b:
+            h = self._tb_head + a - ts
+            out[a - gs:b - gs] = self._tb[h:h + b - a]
+        a, b = max(gs, g0), min(ge, g0 + x.size)
+        if a < b:
+            out[a - gs:b - gs] = x[a - g0:b - g0]
         if self.calib != 1.0:
             out *= self.calib
         if self.mask_nonfinite:
@@ -315,23 +365,43 @@ class HitDetector:
         if not self._need_tail:
             return
         end = g0 + x.size
-        keep = int(self._st[K.ST_FIRST]) if self._st[K.ST_IN_HIT] else end
+        in_hit = bool(self._st[K.ST_IN_HIT])
+        first = int(self._st[K.ST_FIRST])
+        keep = first if in_hit else end
+        limit = end
         if self.keep_waveforms:
             keep -= self.pretrigger
+        elif in_hit and self.spectrum_window is not None:
+            limit = min(end, first + self.spectrum_window)   # only the spectral window is needed
         keep = max(keep, 0)
-        pieces = []
-        for ps, arr in self._pieces:
-            pe = ps + arr.size
-            if pe <= keep:
-                continue
-            if ps < keep:
-                arr = arr[keep - ps:].copy()
-                ps = keep
-            pieces.append((ps, arr))
-        if keep < end:
-            a = max(keep, g0)
-            pieces.append((a, x[a - g0:].copy()))
-        self._pieces = pieces
+        # drop what is no longer needed from the front
+        ts, tn = self._tb_start, self._tb_len
+        if keep >= ts + tn:
+            self._tb_head, self._tb_len, self._tb_start = 0, 0, keep
+        elif keep > ts:
+            self._tb_head += keep - ts
+            self._tb_len -= keep - ts
+            self._tb_start = keep
+        a = max(keep, g0)
+        if limit <= a:
+            return
+        if self._tb_len and self._tb_start + self._tb_len != a:
+            self._tb_head, self._tb_len = 0, 0     # not adjacent (cannot happen): restart
+        if not self._tb_len:
+            self._tb_head, self._tb_start = 0, a
+        need = limit - a
+        cap = self._tb.size
+        if self._tb_head + self._tb_len + need > cap:
+            if self._tb_len + need <= cap // 2:        # compact in place
+                self._tb[:self._tb_len] = self._tb[self._tb_head:self._tb_head + self._tb_len]
+            else:                                      # grow by doubling
+                new = np.empty(max(2 * cap, self._tb_len + need, 1024), dtype=np.float64)
+                new[:self._tb_len] = self._tb[self._tb_head:self._tb_head + self._tb_len]
+                self._tb = new
+            self._tb_head = 0
+        h = self._tb_head + self._tb_len
+        self._tb[h:h + need] = x[a - g0:limit - g0]
+        self._tb_len += need
 
     def _catalogue(self, cols: dict[str, np.ndarray]) -> Catalogue:
         return make_catalogue(cols, source="detected", units=self._units(),
@@ -353,9 +423,12 @@ class HitDetector:
         Catalogue
             Hits whose end was decided in this chunk.
         """
-        return self._catalogue(self._feed_cols(chunk))
+        cols = self._feed_cols(chunk)
+        if cols is None:
+            cols = self._columns(np.zeros((0, K.OI_SIZE), np.int64), np.zeros((0, K.OF_SIZE)), [])
+        return self._catalogue(cols)
 
-    def _feed_cols(self, chunk: Any) -> dict[str, np.ndarray]:
+    def _feed_cols(self, chunk: Any) -> dict[str, np.ndarray] | None:
         if self._broken:
             raise ParameterError("HitDetector", "broken", "stopped by a bad sample; make a new one")
         if self._flushed:
@@ -366,11 +439,13 @@ class HitDetector:
         g0 = self._g
         hi, lo = self._thresholds(x.dtype)
         flags = self._scan(x, hi)
+        sat = self._saturation(x.dtype)
         ints, flts = [], []
         pos = 0
         while True:
             n_out, status, pos = K.process_chunk(x, flags, _BLOCK, g0, pos, self._par, hi, lo,
-                                                 self._st, self._sf, self._out_i, self._out_f)
+                                                 sat, self._st, self._sf, self._out_i,
+                                                 self._out_f)
             if n_out:
                 ints.append(self._out_i[:n_out].copy())
                 flts.append(self._out_f[:n_out].copy())
@@ -383,32 +458,57 @@ class HitDetector:
                     f"non-finite sample on channel {self.channel!r} at sample index "
                     f"{self.start_index + g0 + pos} (use mask_nonfinite=True to mask such "
                     "samples)")
-        oi = np.concatenate(ints) if ints else np.zeros((0, K.OI_SIZE), np.int64)
-        of = np.concatenate(flts) if flts else np.zeros((0, K.OF_SIZE))
+        if not ints:
+            self._g = g0 + x.size
+            self._update_tail(x, g0)
+            return None      # nothing finished: no columns to build (cheap small feeds)
+        oi = np.concatenate(ints)
+        of = np.concatenate(flts)
         waves = self._waveforms(oi, x, g0)
         self._g = g0 + x.size
         self._update_tail(x, g0)
         return self._columns(oi, of, waves)
 
+    def _saturation(self, dtype: np.dtype) -> float:
+        """Full scale in raw units for this dtype (``inf``: unknown, nothing is flagged)."""
+        v = self._sat_cache.get(dtype)
+        if v is None:
+            if self.full_scale is not None:
+                v = float(self.full_scale)
+            elif dtype.kind == "i":
+                info = np.iinfo(dtype)
+                v = float(info.max)          # a clipped sample reads +max or -max-1
+                if self.threshold / self.calib > -float(info.min):
+                    warnings.warn(f"channel {self.channel!r}: threshold {self.threshold:g} "
+                                  f"{self.units} is above the full scale of {dtype} samples "
+                                  f"({v * self.calib:g} {self.units}); no hit can be detected",
+                                  UserWarning, stacklevel=4)
+            else:
+                v = math.inf
+            self._sat_cache[dtype] = v
+        return v
+
     def flush(self) -> Catalogue:
         """End of the data: return the hit still open (if any) and close the detector."""
-        return self._catalogue(self._flush_cols())
+        cols = self._flush_cols()
+        if cols is None:
+            cols = self._columns(np.zeros((0, K.OI_SIZE), np.int64), np.zeros((0, K.OF_SIZE)), [])
+        return self._catalogue(cols)
 
-    def _flush_cols(self) -> dict[str, np.ndarray]:
-        empty = self._columns(np.zeros((0, K.OI_SIZE), np.int64), np.zeros((0, K.OF_SIZE)), [])
+    def _flush_cols(self) -> dict[str, np.ndarray] | None:
         if self._flushed:
-            return empty
+            return None
         self._flushed = True
         st, sf = self._st, self._sf
         if not st[K.ST_IN_HIT]:
-            self._pieces = []
-            return empty
+            self._tb, self._tb_len = np.zeros(0), 0
+            return None
         oi = np.array([[st[K.ST_FIRST], st[K.ST_LAST], st[K.ST_PEAK], st[K.ST_COUNTS],
-                        st[K.ST_CTP], 0]], dtype=np.int64)
-        of = np.array([[sf[K.SF_PEAK], sf[K.SF_S2_LAST], sf[K.SF_S1_LAST]]])
+                        st[K.ST_CTP], 0, st[K.ST_SAT]]], dtype=np.int64)
+        of = np.array([[sf[K.SF_PEAK], sf[K.SF_S2_LAST], sf[K.SF_S1_LAST], sf[K.SF_AMAX]]])
         st[K.ST_IN_HIT] = 0
         waves = self._waveforms(oi, np.zeros(0), self._g)
-        self._pieces = []
+        self._tb, self._tb_len = np.zeros(0), 0
         return self._columns(oi, of, waves)
 
     @property
@@ -441,8 +541,14 @@ class HitDetector:
             "pretrigger_s": self.pretrigger_s, "pretrigger_samples": self.pretrigger,
             "energy_scale": self.energy_scale,
             "counts": "positive crossings x[i] >= thr > x[i-1] within [first, last]",
-            "spectrum": "rfft of x[first..last], rectangular window, zero-padded to 2^k"
-                        if self.spectra else "off",
+            "spectrum": ("rfft of x - mean(x) over x[first..last]"
+                         + ("" if self.spectrum_window is None else
+                            f" (at most {self.spectrum_window} samples from first)")
+                         + ", rectangular window, zero-padded to 2^k") if self.spectra else "off",
+            "spectrum_window_samples": self.spectrum_window,
+            "amplitude": "max |x| of the hit (PDT sets the peak of rise time and counts to "
+                         "peak only)",
+            "full_scale_raw": self.full_scale,
             "centroid": self.centroid,
             "mask_nonfinite": self.mask_nonfinite,
             "n_masked": self.n_masked,
@@ -454,9 +560,11 @@ class HitDetector:
             return []
         out = []
         pre = self.pretrigger if self.keep_waveforms else 0
+        win = None if self.keep_waveforms else self.spectrum_window
         for f, l in zip(oi[:, K.OI_FIRST].tolist(), oi[:, K.OI_LAST].tolist()):
             gs = max(f - pre, 0)
-            out.append((f - gs, self._gather(gs, l + 1, x, g0)))
+            ge = l + 1 if win is None else min(l + 1, f + win)
+            out.append((f - gs, self._gather(gs, ge, x, g0)))
         return out
 
     def _columns(self, oi: np.ndarray, of: np.ndarray, waves: list) -> dict[str, np.ndarray]:
@@ -470,7 +578,7 @@ class HitDetector:
         # every feature is referred to the preamp input: the gain still in the samples is taken
         # out of the linear features (amplitude, energy, signal strength, rms) and the dB ones
         g = ac * 10.0 ** (-self.gain_db / 20.0)
-        amp = of[:, K.OF_PEAK] * g
+        amp = of[:, K.OF_AMAX] * g
         s2 = of[:, K.OF_S2] * (g * g)
         s1 = of[:, K.OF_S1] * g
         ref = self.db_reference
@@ -505,6 +613,7 @@ class HitDetector:
             "frequency_centroid": fcg,
             "magnitude": amp_db / 20.0,
             "cut": oi[:, K.OI_CUT].astype(bool),
+            "saturated": oi[:, K.OI_SAT].astype(bool),
         }
         if self.keep_waveforms:
             from aekit.core import Trace
@@ -520,16 +629,23 @@ class HitDetector:
 
     def _spectra(self, waves: list, fpk: np.ndarray, fcg: np.ndarray) -> None:
         """Peak/centroid frequency of each hit, FFTs batched by padded length."""
-        nffts = np.array([next_pow2(w.size - off) for off, w in waves], dtype=np.int64)
+        win = self.spectrum_window
+        lens = [w.size - off if win is None else min(w.size - off, win) for off, w in waves]
+        nffts = np.array([next_pow2(m) for m in lens], dtype=np.int64)
         for nfft in np.unique(nffts).tolist():
             idx = np.nonzero(nffts == nfft)[0]
             per = max(1, _SPECTRUM_BATCH // nfft)
             for b0 in range(0, idx.size, per):
                 sel = idx[b0:b0 + per]
                 rows = np.zeros((sel.size, nfft))
+                m = np.empty(sel.size, dtype=np.int64)
                 for j, k in enumerate(sel.tolist()):
                     off, w = waves[k]
-                    rows[j, :w.size - off] = w[off:]
+                    m[j] = lens[k]
+                    rows[j, :m[j]] = w[off:off + m[j]]
+                # an AE sensor passes no DC: each hit's mean is removed before the FFT
+                inside = np.arange(nfft)[None, :] < m[:, None]
+                rows -= np.where(inside, (rows.sum(axis=1) / m)[:, None], 0.0)
                 fpk[sel], fcg[sel] = spectral_rows(rows, self.sampling_rate, self.centroid)
 
     def _units(self) -> dict[str, str]:
@@ -585,14 +701,14 @@ def _run_trace(det: HitDetector, data: np.ndarray, chunk_size: int, bar=None,
             return []
         i1 = min(i0 + chunk_size, data.size)
         cols = det._feed_cols(data[i0:i1])
-        if cols["step"].size:
+        if cols is not None and cols["step"].size:
             parts.append(cols)
         if mm is not None:
             _release_pages(data, mm, i0, i1)
         if bar is not None:
             bar.update(i1 - i0)
     last = det._flush_cols()
-    if last["step"].size:
+    if last is not None and last["step"].size:
         parts.append(last)
     return parts
 
@@ -601,7 +717,7 @@ def _concat(parts: list[dict[str, np.ndarray]], settings: dict, units: dict, fil
             keep_waveforms: bool) -> Catalogue:
     if parts:
         cols = {c: np.concatenate([p[c] for p in parts]) for c in parts[0]}
-        if len(parts) > 1:
+        if cols["time"].size > 1:      # several parts, or a batch of traces: time order
             order = np.lexsort((cols["channel"].astype(str), cols["time"]))
             if np.any(order != np.arange(order.size)):
                 cols = {c: v[order] for c, v in cols.items()}
@@ -611,6 +727,7 @@ def _concat(parts: list[dict[str, np.ndarray]], settings: dict, units: dict, fil
             cols[c] = np.zeros(0, dtype=np.int64)
         cols["channel"] = np.zeros(0, dtype=object)
         cols["cut"] = np.zeros(0, dtype=bool)
+        cols["saturated"] = np.zeros(0, dtype=bool)
         if keep_waveforms:
             cols["waveform"] = np.zeros(0, dtype=object)
     return make_catalogue(cols, source="detected", units=units,
@@ -641,7 +758,8 @@ def detect(data: Any, threshold: float | str, *, hdt: float | str,
            spectra: bool = True, centroid: str = "magnitude", threads: int | None = None,
            sampling_rate: float | None = None, units: str = "V", channel: str = "0",
            calib: float = 1.0, gain_db: float = 0.0, chunk_size: int = _DEFAULT_CHUNK,
-           progress: bool = False) -> Catalogue:
+           progress: bool = False, spectrum_window: float | str | None = None,
+           full_scale: float | None = None) -> Catalogue:
     """Detect AE hits (AEwin-like) in a Trace, a Stream or an array and compute their features.
 
     Parameters
@@ -659,8 +777,9 @@ def detect(data: Any, threshold: float | str, *, hdt: float | str,
         Timing parameters in seconds or as ``"800us"`` / ``"20 steps"`` (see
         :class:`HitDetector`).
     hlt_origin, energy_scale, energy_unit, db_reference, keep_waveforms, pretrigger,
-    mask_nonfinite, spectra, centroid
-        See :class:`HitDetector`.
+    mask_nonfinite, spectra, centroid, spectrum_window, full_scale
+        See :class:`HitDetector` (``full_scale`` in raw sample units; default per trace from
+        ``stats.full_scale``, else the integer dtype's limit).
     threads : int or None
         Threads: channels in parallel for a Stream; blocks of each chunk scanned in parallel when
         there are fewer channels than threads. ``None``: all cores.
@@ -700,7 +819,10 @@ def detect(data: Any, threshold: float | str, *, hdt: float | str,
     opts = dict(hdt=hdt, pdt=pdt, hlt=hlt, max_duration=max_duration, hlt_origin=hlt_origin,
                 energy_scale=energy_scale, energy_unit=energy_unit, db_reference=db_reference,
                 keep_waveforms=keep_waveforms, pretrigger=pretrigger,
-                mask_nonfinite=mask_nonfinite, spectra=spectra, centroid=centroid)
+                mask_nonfinite=mask_nonfinite, spectra=spectra, centroid=centroid,
+                spectrum_window=spectrum_window)
+    if full_scale is not None:
+        opts["full_scale"] = full_scale
     if isinstance(data, Trace):
         traces = [data]
     elif isinstance(data, Stream):
@@ -717,7 +839,13 @@ def detect(data: Any, threshold: float | str, *, hdt: float | str,
         return _concat(parts, {det.channel: det.settings()}, det._units(), [], keep_waveforms)
 
     per_thread = max(nthreads // max(len(traces), 1), 1)
-    dets = [HitDetector.for_trace(tr, threshold, threads=per_thread, **opts) for tr in traces]
+    batched: list[tuple[HitDetector, list]] = []
+    single = list(range(len(traces)))
+    if not keep_waveforms and len(traces) > 1:
+        batched, single = _batch_short_traces(traces, threshold, opts, chunk_size, nthreads)
+    dets = [HitDetector.for_trace(traces[i], threshold, threads=per_thread, **opts)
+            for i in single]
+    straces = [traces[i] for i in single]
     bar = None
     if progress:
         from tqdm import tqdm
@@ -725,7 +853,10 @@ def detect(data: Any, threshold: float | str, *, hdt: float | str,
         bar = tqdm(total=sum(len(tr) for tr in traces), unit="sa", unit_scale=True,
                    desc="detect", leave=False)
     try:
-        if len(traces) > 1 and nthreads > 1:
+        results = []
+        for det, members in batched:
+            results.append(_run_batch(det, members, chunk_size, bar))
+        if len(straces) > 1 and nthreads > 1:
             lock = threading.Lock()
 
             class _Bar:
@@ -735,39 +866,149 @@ def detect(data: Any, threshold: float | str, *, hdt: float | str,
                             bar.update(k)
 
             stop = threading.Event()
-            ex = cf.ThreadPoolExecutor(max_workers=min(nthreads, len(traces)),
+            ex = cf.ThreadPoolExecutor(max_workers=min(nthreads, len(straces)),
                                        thread_name_prefix="aekit-detect")
             try:
                 futs = [ex.submit(_run_trace, d, tr.data, chunk_size, _Bar(), stop)
-                        for d, tr in zip(dets, traces)]
-                results = [f.result() for f in futs]
+                        for d, tr in zip(dets, straces)]
+                results += [f.result() for f in futs]
             except BaseException:
                 stop.set()             # Ctrl-C or an error: the workers stop at their next chunk
                 raise
             finally:
                 ex.shutdown(wait=True, cancel_futures=True)
         else:
-            results = [_run_trace(d, tr.data, chunk_size, bar) for d, tr in zip(dets, traces)]
+            results += [_run_trace(d, tr.data, chunk_size, bar) for d, tr in zip(dets, straces)]
     finally:
         if bar is not None:
             bar.close()
     parts = [p for r in results for p in r]
     settings: dict[str, Any] = {}
-    for d in dets:
-        key = d.channel
+    entries = [(d.channel, d) for d in dets]
+    for det, members in batched:
+        seen = set()
+        for tr, _off in members:
+            if tr.stats.channel not in seen:     # one entry per channel of the batch
+                seen.add(tr.stats.channel)
+                entries.append((tr.stats.channel, det))
+    done: dict[int, dict] = {}
+    for ch, d in entries:
+        key = ch
         k = 1
         while key in settings:       # several records of one channel
             k += 1
-            key = f"{d.channel}#{k}"
-        settings[key] = d.settings()
-    units = dets[0]._units() if dets else {}
-    for d, tr in zip(dets[1:], traces[1:]):
+            key = f"{ch}#{k}"
+        if id(d) in done:            # another channel of a batch: its masked count is counted once
+            settings[key] = {**done[id(d)], "n_masked": 0}
+        else:
+            settings[key] = done[id(d)] = d.settings()
+    all_dets = dets + [d for d, _ in batched]
+    units = all_dets[0]._units() if all_dets else {}
+    for d in all_dets[1:]:
         if d._units() != units:
             raise ParameterError(
                 "data", f"channel {d.channel!r}",
-                f"its feature units {d._units()} differ from channel {dets[0].channel!r}'s "
+                f"its feature units {d._units()} differ from channel {all_dets[0].channel!r}'s "
                 f"{units}; one catalogue holds one set of units: detect them separately")
     files = sorted({str(tr.stats.get("source_file")) for tr in traces
                     if tr.stats.get("source_file")})
     return _concat(parts, settings, units, files, keep_waveforms)
 
+
+#: Traces at most this long are batched (many short records cost what their samples cost).
+_BATCH_MAX_TRACE = 1 << 16
+#: Largest zero gap (samples) put between batched traces (HDT + HLT + 1).
+_BATCH_MAX_GAP = 1 << 14
+
+
+def _batch_short_traces(traces: list, threshold, opts: dict, chunk_size: int, nthreads: int):
+    """Group short traces with identical detector settings into batches run by one detector.
+
+    The traces of a batch are laid end to end with ``HDT + HLT + 1`` zero samples between them:
+    a zero never crosses the threshold, so every hit of a trace ends (HDT) and the lockout
+    passes (HLT) inside the gap, and the next trace starts armed with no sample above the
+    threshold before it, exactly as a fresh detector would. The hits are then mapped back to
+    their trace (step, time, channel computed as for that trace). Returns ``(batches, rest)``:
+    ``batches`` a list of ``(detector, [(trace, offset), ...])``, ``rest`` the indices of the
+    traces run one by one (long ones, waveforms kept, odd dtypes).
+    """
+    groups: dict[tuple, list[int]] = {}
+    for i, tr in enumerate(traces):
+        s = tr.stats
+        x = tr.data
+        if not isinstance(x, np.ndarray) or x.ndim != 1 or len(x) > _BATCH_MAX_TRACE or \
+                x.dtype.kind not in "fi" or not x.dtype.isnative or isinstance(x, np.memmap):
+            continue
+        key = (s.delta, s.units or "", s.calib, s.gain_db, s.get("full_scale"), s.axis,
+               x.dtype.str)
+        groups.setdefault(key, []).append(i)
+    batches = []
+    batched: set[int] = set()
+    for idx in groups.values():
+        if len(idx) < 2:
+            continue
+        tr0 = traces[idx[0]]
+        det = HitDetector.for_trace(tr0, threshold, threads=nthreads, start_index=0,
+                                    origin_time=0.0, **opts)
+        gap = det.hdt + det.hlt + 1
+        if gap > _BATCH_MAX_GAP:
+            continue
+        cur: list = []
+        size = 0
+        for i in idx:
+            tr = traces[i]
+            if cur and size + len(tr) > chunk_size:
+                batches.append((det, cur))
+                det = HitDetector.for_trace(tr0, threshold, threads=nthreads, start_index=0,
+                                            origin_time=0.0, **opts)
+                cur, size = [], 0
+            cur.append((tr, size))
+            size += len(tr) + gap
+            batched.add(i)
+        if cur:
+            batches.append((det, cur))
+    rest = [i for i in range(len(traces)) if i not in batched]
+    return batches, rest
+
+
+def _run_batch(det: HitDetector, members: list, chunk_size: int, bar=None) -> list:
+    """:func:`_run_trace` over traces laid end to end (see :func:`_batch_short_traces`)."""
+    gap = det.hdt + det.hlt + 1
+    total = members[-1][1] + len(members[-1][0])
+    x0 = members[0][0].data
+    data = np.zeros(total, dtype=x0.dtype)
+    for tr, off in members:
+        data[off:off + len(tr)] = tr.data
+    offs = np.array([off for _, off in members], dtype=np.int64)
+    starts = np.array([tr.stats.start_index for tr, _ in members], dtype=np.int64)
+    origins = np.array([tr.stats.origin_time for tr, _ in members], dtype=np.float64)
+    chans = np.array([tr.stats.channel for tr, _ in members], dtype=object)
+    try:
+        parts = _run_trace(det, data, max(chunk_size, total))
+    except ParameterError as exc:
+        # a non-finite sample: say where on its own trace
+        k = None
+        for j, (tr, off) in enumerate(members):
+            bad = ~np.isfinite(tr.data) if tr.data.dtype.kind == "f" else np.zeros(0, bool)
+            if bad.any():
+                k = j
+                break
+        if k is None:
+            raise
+        tr = members[k][0]
+        i = int(np.argmax(~np.isfinite(tr.data)))
+        raise ParameterError("data", float(tr.data[i]),
+                             f"non-finite sample on channel {tr.stats.channel!r} at sample index "
+                             f"{tr.stats.start_index + i} (use mask_nonfinite=True to mask such "
+                             "samples)") from exc
+    if bar is not None:
+        bar.update(sum(len(tr) for tr, _ in members))
+    del gap
+    for p in parts:
+        g = p["step"]                       # start_index 0: the index in the batch
+        k = np.searchsorted(offs, g, side="right") - 1
+        step = starts[k] + (g - offs[k])
+        p["step"] = step
+        p["time"] = origins[k] + step * det.delta
+        p["channel"] = chans[k]
+    return parts

@@ -42,6 +42,9 @@ from aekit.errors import ParameterError
 __all__ = ["parse_time", "parse_threshold", "spectral_features", "spectral_rows", "next_pow2",
            "EU"]
 
+#: Largest count of samples a timing parameter may have (the kernel counts in int64).
+MAX_SAMPLES = float(1 << 62)
+
 #: One Vallen energy unit in V^2 s (energy in eu = sum(x^2) * dt * 1e14).
 EU = 1e-14
 
@@ -109,17 +112,53 @@ def parse_time(value: Any, name: str, sampling_rate: float, *,
             raise ParameterError(name, value, "must be finite")
         if seconds < 0:
             raise ParameterError(name, value, "must not be negative")
-        samples = int(math.floor(seconds * sampling_rate + 0.5))
+        n = seconds * sampling_rate
+        if not n < MAX_SAMPLES:
+            raise ParameterError(name, value, f"is {n:.3g} samples at {sampling_rate:g} Hz; at "
+                                              f"most {MAX_SAMPLES:.3g} samples can be counted")
+        samples = int(math.floor(n + 0.5))
     if samples < 0:
         raise ParameterError(name, value, "must not be negative")
+    if samples >= MAX_SAMPLES:
+        raise ParameterError(name, value, f"at most {MAX_SAMPLES:.3g} samples can be counted")
     return samples / sampling_rate, samples
+
+
+def to_float(name: str, value: Any) -> float:
+    """``float(value)``, or :class:`ParameterError` naming ``name`` if it is not a real number.
+
+    >>> to_float("calib", "3e-6")
+    3e-06
+    """
+    if isinstance(value, bool):
+        raise ParameterError(name, value, "must be a number, not a bool")
+    try:
+        return float(value)
+    except (TypeError, ValueError, OverflowError):
+        raise ParameterError(name, value, "must be a real number") from None
+
+
+def to_int(name: str, value: Any) -> int:
+    """An integer index/count, or :class:`ParameterError` naming ``name``.
+
+    >>> to_int("start_index", 12.0)
+    12
+    """
+    if isinstance(value, bool):
+        raise ParameterError(name, value, "must be an integer, not a bool")
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    v = to_float(name, value)
+    if not (math.isfinite(v) and v.is_integer()):
+        raise ParameterError(name, value, "must be a whole number")
+    return int(v)
 
 
 def db_reference_for(units: str, db_reference: float | None) -> float:
     """The amplitude that is 0 dB (before gain): 1 uV for volt traces, else 1 trace unit."""
     if db_reference is None:
         return 1e-6 if units == "V" else 1.0
-    ref = float(db_reference)
+    ref = to_float("db_reference", db_reference)
     if not (ref > 0 and math.isfinite(ref)):
         raise ParameterError("db_reference", db_reference, "must be a positive amplitude")
     return ref
@@ -167,7 +206,11 @@ def parse_threshold(value: Any, *, units: str, gain_db: float = 0.0,
                     f"a dB threshold needs volts (the trace's units are {units or 'not set'!r}): "
                     "set units='V' (CLI: --units V) or give db_reference")
             ref = db_reference_for(units, db_reference)
-            thr = ref * 10.0 ** ((num + float(gain_db)) / 20.0)
+            try:
+                thr = ref * 10.0 ** ((num + to_float("gain_db", gain_db)) / 20.0)
+            except OverflowError:
+                raise ParameterError("threshold", value, "is beyond any representable "
+                                                         "level") from None
         elif unit == "":
             thr = num
         else:
@@ -204,9 +247,12 @@ def spectral_features(w: np.ndarray, sampling_rate: float,
                       centroid: str = "magnitude") -> tuple[float, float]:
     """Peak and centroid frequency (Hz) of a hit waveform.
 
-    Real FFT of ``w`` with no window, zero-padded to :func:`next_pow2` of its length. The peak is
-    the first bin of the largest magnitude; the centroid weights bin frequencies by ``|X|``
-    (``centroid="magnitude"``) or ``|X|**2`` (``"power"``, as OpenAE). NaN for an all-zero ``w``.
+    Real FFT of ``w - mean(w)`` with no window, zero-padded to :func:`next_pow2` of its length.
+    The mean is removed first because an AE sensor does not pass DC: a DC offset would otherwise
+    spread over the bins through the zero padding (a constant above threshold had a centroid of
+    tens of kHz). The peak is the first bin of the largest magnitude; the centroid weights bin
+    frequencies by ``|X|`` (``centroid="magnitude"``) or ``|X|**2`` (``"power"``, as OpenAE).
+    NaN for a constant ``w`` (nothing but DC).
 
     Examples
     --------
@@ -216,10 +262,11 @@ def spectral_features(w: np.ndarray, sampling_rate: float,
     >>> fp, fc = spectral_features(w, fs)
     >>> fp
     125000.0
-    >>> spectral_features(np.ones(4), fs)[0]   # a constant: all at 0 Hz
-    0.0
+    >>> spectral_features(np.full(100, 0.3), fs)   # pure DC: no AE spectrum
+    (nan, nan)
     """
     w = np.asarray(w, dtype=np.float64)
+    w = w - w.mean() if w.size else w
     nfft = next_pow2(w.size)
     rows = np.zeros((1, nfft))
     rows[0, :w.size] = w

@@ -94,18 +94,47 @@ def sqlite_tables(path: Path) -> set[str] | None:
 
 def make_trace(data: np.ndarray, *, sampling_rate: float, trigger_time: float,
                pretrigger: int, channel: str, units: str, source_file: str | os.PathLike | None,
-               gain_db: float = 0.0, extra: Mapping[str, Any] | None = None) -> Trace:
+               gain_db: float = 0.0, extra: Mapping[str, Any] | None = None,
+               time_base: float | None = None) -> Trace:
     """A lab :class:`~aekit.core.Trace` whose sample ``pretrigger`` falls at ``trigger_time``.
 
     The sample counter is the acquisition clock at ``sampling_rate`` counted from the start of
     the test: ``start_index`` is the integer sample of the first sample and ``origin_time`` the
-    (tiny) remainder, so ``times("absolute")`` is exact.
+    remainder (``|origin_time| <= delta / 2``), so ``times("absolute")`` is exact.
+
+    The split is computed in exact rational arithmetic, never as a float difference. With
+    ``time_base`` (ticks per second of the clock the file stores times on: Vallen's
+    ``TimeBase``, AEwin's 4 MHz RTOT), ``trigger_time`` is first taken back to its integer tick
+    count ``round(trigger_time * time_base)`` (exact: the readers compute the time as ticks /
+    time base). A record that starts on a sample of the sampling clock then gets
+    ``origin_time == 0.0`` exactly, so the records of a gap-free (continuous-mode) recording
+    share one origin and :meth:`aekit.core.Stream.merge` joins them into one exact trace.
+
+    Examples
+    --------
+    >>> tr = make_trace(np.zeros(4), sampling_rate=5e5, trigger_time=0.07, pretrigger=0,
+    ...                 channel="1", units="V", source_file=None, time_base=1e7)
+    >>> tr.stats.start_index, tr.stats.origin_time
+    (35000, 0.0)
     """
+    from fractions import Fraction
+
     fs = float(sampling_rate)
     if not (fs > 0 and math.isfinite(fs)):
         raise FormatError(source_file, f"sampling rate {sampling_rate!r} is not a positive number")
-    k = int(round(trigger_time * fs))
-    origin = float(trigger_time) - k / fs
+    t = float(trigger_time)
+    if not math.isfinite(t):
+        raise FormatError(source_file, f"record time {trigger_time!r} is not a finite number")
+    if time_base is not None:
+        tb = float(time_base)
+        if not (tb > 0 and math.isfinite(tb)):
+            raise FormatError(source_file, f"time base {time_base!r} is not a positive number")
+        exact = Fraction(round(t * tb)) / Fraction(tb)
+    else:
+        exact = Fraction(t)
+    samples = exact * Fraction(fs)          # trigger time in samples, exactly
+    k = math.floor(samples + Fraction(1, 2))
+    origin = float(exact - Fraction(k) / Fraction(fs))
     fields: dict[str, Any] = dict(
         sampling_rate=fs, start_index=k - int(pretrigger), origin_time=origin, channel=str(channel),
         units=units, axis="time", gain_db=float(gain_db), pretrigger=int(pretrigger),

@@ -575,6 +575,7 @@ def read_dta(path: str | os.PathLike, *, waveform_reference: str = "preamp-input
         traces.append(make_trace(
             x, sampling_rate=float(row["SRATE"]), trigger_time=t0,
             pretrigger=-int(row["TDLY"]), channel=cid, units="V", source_file=p, gain_db=gain,
+            time_base=4e6,  # RTOT: integer ticks of 0.25 us
             extra={"trigger_time": t0, "reference": ref, "preamp_gain_db": offset,
                    "system_gain_db": cs.get("gain_db", 0.0),
                    "threshold": thr,

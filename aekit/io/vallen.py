@@ -374,7 +374,7 @@ def read_tradb(path: str | os.PathLike, *, trai: int | list[int] | None = None,
                 traces.append(make_trace(
                     rec.data, sampling_rate=rec.samplerate, trigger_time=rec.time,
                     pretrigger=int(rec.pretrigger or 0), channel=ch, units="V", source_file=p,
-                    extra={"preamp_gain_db": gains.get(ch),
+                    time_base=db._timebase, extra={"preamp_gain_db": gains.get(ch),
                            "trai": None if rec.trai is None else int(rec.trai),
                            "threshold": None if rec.threshold is None else float(rec.threshold),
                            "trigger_time": float(rec.time), "reference": "preamp input"}))
