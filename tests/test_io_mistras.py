@@ -154,13 +154,16 @@ def _hit(t, cid, rise, pcnts, coun, ener, dur, amp, rms, ss, abse, afrq, frqc, p
     return _msg(1, body)
 
 
-def _build_dta(path, waveform):
+def _build_dta(path, waveform, amp=73, preamp=40):
+    """A DTA with one hit on channel 2 and its waveform. The defaults are consistent: the
+    waveform peak (3000 counts, 10 V / 32768, 6 dB system gain) is 113.2 dB at the preamp
+    output, so with a 40 dB preamp AMP = floor(73.2) = 73."""
     setup = struct.pack("<H", 103)
     setup += _sub(5, bytes([len(HIT_CHIDS)] + HIT_CHIDS + [0]))
     setup += _sub(6, bytes([2, 3, 8, 1, 1]))  # demand set: COUN, ASL; parametric 1
     setup += _sub(102, struct.pack("<HH", 500, 0))
     for c in (1, 2):
-        setup += _sub(20, bytes([c, 40]))                     # preamp 40 dB
+        setup += _sub(20, bytes([c, preamp]))                 # preamp 40 dB
         setup += _sub(22, bytes([c, 45, 6]))                  # threshold 45 dB
         setup += _sub(23, bytes([c, 6, 0x14]))                # system gain 6 dB
         setup += _sub(24, bytes([c]) + struct.pack("<H", 400))  # HDT 800 us
@@ -179,7 +182,7 @@ def _build_dta(path, waveform):
         body += bytes([2]) + struct.pack("<HB", 5 * k, 30 + k)
         out += _msg(2, body)
         if k == 0:
-            out += _hit(0.75, 2, 38, 4, 17, 3, 175, 52, 500, 1000, 1e6, 120, 250, 180)
+            out += _hit(0.75, 2, 38, 4, 17, 3, 175, amp, 500, 1000, 1e6, 120, 250, 180)
             out += _msg(173, bytes([1]) + _tot(0.75) + bytes([2, 0]) +
                         waveform.astype("<i2").tobytes())
     out += _msg(129, _tot(2.0))
@@ -204,8 +207,8 @@ def test_built_file_hits_and_units(built):
     assert h["rise_time"] == pytest.approx(38e-6)
     assert h["counts_to_peak"] == 4 and h["counts"] == 17 and h["energy_counts"] == 3
     assert h["duration"] == pytest.approx(175e-6)
-    assert h["amplitude_db"] == 52
-    assert h["amplitude"] == pytest.approx(1e-6 * 10 ** 2.6)
+    assert h["amplitude_db"] == 73
+    assert h["amplitude"] == pytest.approx(1e-6 * 10 ** (73 / 20))
     assert h["rms"] == pytest.approx(500 / 5000)
     assert h["signal_strength"] == pytest.approx(1000 * 3.05e-12)
     assert h["energy"] == pytest.approx(1e6 * 9.31e-4 * 1e-18)
@@ -267,14 +270,6 @@ def test_built_file_without_setup_is_rejected(tmp_path):
         aio.read_dta(p)
 
 
-def test_unknown_characteristic_is_named(tmp_path):
-    p = tmp_path / "chid7.DTA"
-    setup = struct.pack("<H", 103) + _sub(5, bytes([2, 1, 7, 0]))
-    p.write_bytes(_msg(41, struct.pack("<H", 100) + b"X\n\r") + _msg(42, setup))
-    with pytest.raises(FormatError, match=r"characteristic\(s\) \[7\]"):
-        aio.read_dta(p)
-
-
 def test_detected_when_the_setup_comes_first_and_is_long(tmp_path):
     """A file starting with a hardware setup longer than the sniffed head is still a DTA."""
     setup = struct.pack("<H", 103) + b"".join(_sub(200, bytes(100)) for _ in range(60))
@@ -298,7 +293,7 @@ def test_file_without_start_date(tmp_path):
     p = tmp_path / "no99.DTA"
     p.write_bytes(raw[:i] + raw[i + 2 + n:])
     r = aio.read_dta(p)
-    assert len(r.hits) == 1 and r.hits["amplitude_db"].iloc[0] == 52
+    assert len(r.hits) == 1 and r.hits["amplitude_db"].iloc[0] == 73
     assert "test_start" not in r.settings
 
 

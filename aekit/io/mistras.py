@@ -49,6 +49,8 @@ import logging
 import os
 import struct
 import tempfile
+import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
@@ -85,10 +87,50 @@ FEATURES: dict[str, tuple[str, float]] = {
     "ABS-ENERGY": ("energy", 1e-18),        # aJ (PAC absolute energy)
     "FRQ-C": ("frequency_centroid", 1e3),   # kHz
     "P-FRQ": ("frequency_peak", 1e3),       # kHz
+    "RMS8": ("rms", 1),                     # V (8-bit RMS / 20)
+    "GAIN": ("gain_db", 1),                 # dB
+    "PAC": ("preamp_current", 1),           # raw
+    "LOST": ("lost_hits", 1),
 }
+#: Every AE characteristic (CHID) whose size the AEwin data file definition gives (SPEC.md
+#: "AE Characteristics Presently Defined or Planned" and SPEC_supplement.md): CHID ->
+#: (MistrasDTA-style name, size in bytes, numpy dtype, factor to the MistrasDTA-style value).
+#: CHID 22 (partial powers) has one byte (percent) per partial-power segment of setup 109.
+#: 14-16 are the definition's "tentative" reserved sizes, kept as raw integers.
+CHIDS: dict[int, tuple[str, int, str, float]] = {
+    1: ("RISE", 2, "<u2", 1.0),
+    2: ("PCNTS", 2, "<u2", 1.0),
+    3: ("COUN", 2, "<u2", 1.0),
+    4: ("ENER", 2, "<u2", 1.0),
+    5: ("DURATION", 4, "<i4", 1.0),          # signed, as MistrasDTA (always < 2**31 us)
+    6: ("AMP", 1, "u1", 1.0),
+    7: ("RMS8", 1, "u1", 1 / 20.0),          # obsolete 8-bit RMS: byte / 20 -> V
+    8: ("ASL", 1, "u1", 1.0),
+    9: ("GAIN", 1, "u1", 1.0),
+    10: ("THR", 1, "u1", 1.0),
+    11: ("PAC", 1, "u1", 1.0),               # pre-amp current, raw
+    12: ("LOST", 4, "<u4", 1.0),             # lost hits per channel
+    13: ("A-FRQ", 2, "<u2", 1.0),
+    14: ("CHID14", 2, "<u2", 1.0),           # reserved (2-byte duration)
+    15: ("CHID15", 6, "raw", 1.0),           # reserved (6-byte TOT)
+    16: ("CHID16", 4, "<u4", 1.0),           # reserved (variable TOT, 4 bytes as in TI)
+    17: ("RMS", 2, "<u2", 1 / 5000.0),
+    18: ("R-FRQ", 2, "<u2", 1.0),
+    19: ("I-FRQ", 2, "<u2", 1.0),
+    20: ("SIG STRENGTH", 4, "<i4", 3.05),
+    21: ("ABS-ENERGY", 4, "<f4", 9.31e-4),
+    22: ("PARTIAL POWER", -1, "u1", 1.0),
+    23: ("FRQ-C", 2, "<u2", 1.0),
+    24: ("P-FRQ", 2, "<u2", 1.0),
+}
+#: Characteristics seen in real files but absent from the AEwin definition, with the size the
+#: files show: CHID 31 is 2 bytes in Micro-SHM-4 files (Rakurai/MistrasDTA fork, 2026). Kept as
+#: raw unsigned integers (column ``chid31_raw``) with a warning.
+UNDOCUMENTED_CHID_SIZES = {31: 2}
+
 #: What our own byte parsing raises on bad bytes (anything else is a bug and propagates).
 _PARSE_ERRORS = (struct.error, IndexError, ValueError, KeyError, UnicodeError, OverflowError)
-_INT_COLUMNS = {"counts", "counts_to_peak", "energy_counts"}
+_INT_COLUMNS = {"counts", "counts_to_peak", "energy_counts", "lost_hits"}
 
 # Message IDs a DTA file may start with (product, continued file, label, date, setup, location,
 # test information, product specific, resume).
@@ -204,6 +246,141 @@ def _subs(path: Path, data: bytes, start: int, end: int) -> list[tuple[int, int,
     return out
 
 
+def _chid_name(cid: int) -> str:
+    """MistrasDTA-style name of an AE characteristic (``CHID<n>`` where none is defined)."""
+    return CHIDS[cid][0] if cid in CHIDS else f"CHID{cid}"
+
+
+def _hit_layout(path: Path, settings: dict[str, Any]) -> list[tuple[str, int, int, str, float]]:
+    """Byte layout of a hit message body after RTOT(6) and CID(1): (name, offset, size, dtype,
+    factor) per decoded value, in file order. Warns for characteristics kept raw, and stops (with a
+    warning) at one whose size is not known: the values after it cannot be located."""
+    chids = settings.get("hit_chids", [])
+    nseg = settings.get("partial_power_segments")
+    out: list[tuple[str, int, int, str, float]] = []
+    off = 7
+    for pos, c in enumerate(chids):
+        if c == 22:
+            if nseg is None:
+                warnings.warn(f"{path}: the hit data set has partial powers (CHID 22) but the file "
+                              "has no partial-power setup (109) that says how many: the "
+                              f"characteristics after it ({chids[pos + 1:]}) are not decoded",
+                              UserWarning, stacklevel=4)
+                break
+            for k in range(nseg):
+                out.append((f"PP{k + 1}", off + k, 1, "u1", 1.0))
+            off += nseg
+            continue
+        if c in CHIDS:
+            name, size, dt, f = CHIDS[c]
+            if dt == "raw":
+                warnings.warn(f"{path}: AE characteristic CHID {c} (reserved, {size} bytes) is kept "
+                              f"as a raw integer (column chid{c}_raw)", UserWarning, stacklevel=4)
+        elif c in UNDOCUMENTED_CHID_SIZES:
+            name, size, dt, f = f"CHID{c}", UNDOCUMENTED_CHID_SIZES[c], "raw", 1.0
+            warnings.warn(f"{path}: AE characteristic CHID {c} is not in the AEwin data file "
+                          f"definition; its {size} bytes are kept as a raw integer (column "
+                          f"chid{c}_raw)", UserWarning, stacklevel=4)
+        else:
+            warnings.warn(f"{path}: AE characteristic CHID {c} has no size in the AEwin data file "
+                          f"definition: it and the characteristics after it ({chids[pos + 1:]}) "
+                          "are not decoded (hit times, channels and waveforms are)",
+                          UserWarning, stacklevel=4)
+            break
+        out.append((name, off, size, dt, f))
+        off += size
+    return out
+
+
+def _decode_hits(path: Path, data: bytes, msgs, settings: dict[str, Any]) -> dict[str, np.ndarray]:
+    """aekit's own decoder of the hit messages (ID 1), for data sets MistrasDTA cannot read.
+
+    Same values and scalings as MistrasDTA's ``read_bin`` (``tests/test_io_mistras.py`` checks
+    the two agree on the real file); returns MistrasDTA-style column names."""
+    layout = _hit_layout(path, settings)
+    need = layout[-1][1] + layout[-1][2] if layout else 7
+    starts = np.array([a for _, mid, a, b in msgs if mid == 1], dtype=np.int64)
+    lens = np.array([b - a for _, mid, a, b in msgs if mid == 1], dtype=np.int64)
+    short = np.flatnonzero(lens < need)
+    if short.size:
+        raise FormatError(path, f"hit message at offset {int(starts[short[0]]) - 1} has "
+                                f"{int(lens[short[0]])} bytes; its data set needs {need}")
+    buf = np.frombuffer(data, dtype=np.uint8)
+    rec: dict[str, np.ndarray] = {}
+    if starts.size:
+        t6 = buf[starts[:, None] + np.arange(6)].astype(np.int64)
+        ticks = (t6 << (8 * np.arange(6))).sum(axis=1)
+        lo = (ticks & 0xFFFFFFFF).astype(np.float64)
+        hi = (ticks >> 32).astype(np.float64)
+        rec["SSSSSSSS.mmmuuun"] = (lo + 2 ** 32 * hi) * .25e-6     # as MistrasDTA computes it
+        rec["CH"] = buf[starts + 6].astype(np.int64)
+    else:
+        rec["SSSSSSSS.mmmuuun"] = np.zeros(0)
+        rec["CH"] = np.zeros(0, dtype=np.int64)
+    for name, off, size, dt, f in layout:
+        raw = buf[starts[:, None] + off + np.arange(size)] if starts.size else \
+            np.zeros((0, size), np.uint8)
+        if dt == "raw":
+            v = (raw.astype(np.int64) << (8 * np.arange(size))).sum(axis=1)
+        else:
+            v = raw.copy().view(dt)[:, 0].astype(np.float64)
+            if f != 1.0:
+                v = v * f
+        rec[name] = v
+    return rec
+
+
+def _decode_waveforms(path: Path, data: bytes, msgs, settings: dict[str, Any]) -> list[dict]:
+    """aekit's own decoder of the digital waveforms (173.1): MistrasDTA's scaling (10 V full
+    scale, system gain of sub 23 removed); a channel without a gain setting gets 0 dB, with a
+    warning."""
+    chans = settings.get("channels", {})
+    out = []
+    warned: set[int] = set()
+    for _, mid, a, b in msgs:
+        if not (mid == 173 and b > a and data[a] == 1):
+            continue
+        tot = _rtot(data, a + 1)
+        cid = data[a + 7]
+        cs = chans.get(str(cid), {})
+        tra = cs if "sampling_rate" in cs else chans.get("0", {})
+        if "sampling_rate" not in tra:
+            raise FormatError(path, f"waveform of channel {cid} at offset {a - 1} but no waveform "
+                                    "(TRA 173.42) setup for that channel")
+        g = cs.get("gain_db")
+        if g is None:
+            g = 0.0
+            if cid not in warned:
+                warned.add(cid)
+                warnings.warn(f"{path}: no gain setting (sub 23) for channel {cid}; its waveforms "
+                              "are scaled with 0 dB system gain", UserWarning, stacklevel=4)
+        n = (b - a - 9) // 2
+        counts = np.frombuffer(data, dtype="<i2", count=n, offset=a + 9)
+        factor = 10.0 / (10 ** (g / 20) * 32768.0)
+        v = factor * counts.astype(np.float64)
+        out.append({"SSSSSSSS.mmmuuun": tot, "CH": cid, "SRATE": tra["sampling_rate"],
+                    "TDLY": -int(tra.get("pretrigger", 0)), "WAVEFORM": v.tobytes()})
+    return out
+
+
+def _needs_own_decoder(data: bytes, msgs, settings: dict[str, Any]) -> str | None:
+    """Why MistrasDTA 0.1.7 cannot read this file (None if it can)."""
+    from MistrasDTA import MistrasDTA as M
+
+    bad = [c for c in settings.get("hit_chids", []) if c not in M.CHID_to_str]
+    if bad:
+        return f"hit data set with AE characteristic(s) {bad} that MistrasDTA 0.1.7 cannot decode"
+    chans = settings.get("channels", {})
+    for _, mid, a, b in msgs:
+        if mid == 173 and b > a and data[a] == 1:
+            cid = str(data[a + 7])
+            if "gain_db" not in chans.get(cid, {}):
+                return f"waveforms of channel {cid} without a gain setting (sub 23)"
+            if "sampling_rate" not in chans.get(cid, {}):
+                return f"waveforms of channel {cid} without a waveform setup (173.42)"
+    return None
+
+
 def _rtot(data: bytes, i: int) -> float:
     lo, hi = struct.unpack_from("<IH", data, i)
     return (lo + (hi << 32)) * 0.25e-6
@@ -222,6 +399,10 @@ def _setup(path: Path, data: bytes, msgs) -> dict[str, Any]:
     seen_setup = False
     for _, mid, a, b in msgs:
         body = data[a:b]
+        if mid == 8:
+            s["continued_file"] = True
+        if mid == 109 and len(body) >= 3:      # standalone partial-power setup
+            s["partial_power_segments"] = struct.unpack_from("<H", body, 1)[0]
         if mid == 41 and len(body) >= 2:
             text = body[2:].decode("latin-1").replace("\r", "").replace("\x1a", "").strip("\x00")
             s["product"] = " ".join(t.strip() for t in text.split("\n") if t.strip())
@@ -241,11 +422,8 @@ def _setup(path: Path, data: bytes, msgs) -> dict[str, Any]:
                     ids = list(sb[1:1 + n])
                     if len(ids) != n:
                         raise FormatError(path, "corrupted event data set definition (sub 5)")
-                    bad = [i for i in ids if i not in M.CHID_to_str]
-                    if bad:
-                        raise FormatError(path, f"hit data set uses AE characteristic(s) {bad} "
-                                                "that MistrasDTA 0.1.7 cannot decode")
-                    s["hit_features"] = [M.CHID_to_str[i] for i in ids]
+                    s["hit_chids"] = ids
+                    s["hit_features"] = [_chid_name(i) for i in ids]
                     s["hit_parametrics"] = sb[1 + n] if len(sb) > 1 + n else 0
                 elif sid == 6 and len(sb) >= 1:
                     n = sb[0]
@@ -258,6 +436,8 @@ def _setup(path: Path, data: bytes, msgs) -> dict[str, Any]:
                                                 f"decodable (characteristics {ids})")
                     s["demand_features"] = [M.CHID_to_str[i] for i in ids]
                     s["demand_parametrics"] = pids
+                elif sid == 109 and len(sb) >= 3:
+                    s["partial_power_segments"] = struct.unpack_from("<H", sb, 1)[0]
                 elif sid == 102 and len(sb) >= 2:
                     s["demand_interval"] = struct.unpack_from("<H", sb)[0] * 1e-3  # ms steps
                 elif sid == 27 and len(sb) >= 2:
@@ -446,22 +626,34 @@ def _read_bin(path: Path, data: bytes, msgs, skip_wfm: bool):
     return rec, wfm
 
 
-def _hits(path: Path, rec, settings: dict[str, Any]) -> Catalogue:
-    names = settings["hit_features"]
-    n = len(rec)
+def _hits(path: Path, rec, settings: dict[str, Any], names: list[str] | None = None,
+          n: int | None = None) -> Catalogue:
+    names = settings["hit_features"] if names is None else names
+    n = len(rec) if n is None else n
     data: dict[str, Any] = {
         "time": np.asarray(rec["SSSSSSSS.mmmuuun"], dtype=np.float64) if n else np.zeros(0),
         "channel": np.asarray(rec["CH"]).astype(str) if n else np.zeros(0, dtype=str),
     }
+    extra_units: dict[str, str] = {}
     for nm in names:
-        col, factor = FEATURES[nm]
-        vals = np.asarray(rec[nm], dtype=np.float64) * factor if n else np.zeros(0)
+        vals = np.asarray(rec[nm], dtype=np.float64) if n else np.zeros(0)
+        if nm in FEATURES:
+            col, factor = FEATURES[nm]
+            vals = vals * factor
+        elif nm.startswith("PP"):
+            col = f"partial_power_{nm[2:]}"     # percent of the total power in segment k
+            extra_units[col] = "%"
+        else:
+            col = f"{nm.lower()}_raw"           # raw little-endian integer of that CHID
+            data[col] = pd.array(np.asarray(rec[nm] if n else [], dtype=np.int64), dtype="Int64")
+            continue
         data[col] = pd.array(np.round(vals).astype(np.int64), dtype="Int64") \
             if col in _INT_COLUMNS else vals
     if "amplitude_db" in data:
         data["amplitude"] = UV * 10 ** (data["amplitude_db"] / 20)
         data["magnitude"] = data["amplitude_db"] / 20
-    units = {"amplitude": "V", "energy": "J", "signal_strength": "V s", "rms": "V"}
+    units = {"amplitude": "V", "energy": "J", "signal_strength": "V s", "rms": "V",
+             **extra_units}
     cat = make_catalogue(data, source="lab-hardware", units=units, settings=settings,
                          files=[os.fspath(path)])
     cat.attrs["notes"] = {
@@ -509,13 +701,15 @@ def read_dta_settings(path: str | os.PathLike) -> dict[str, Any]:
 
 
 def read_dta(path: str | os.PathLike, *, waveform_reference: str = "preamp-input",
-             skip_waveforms: bool = False) -> DTARecording:
+             skip_waveforms: bool = False,
+             preamp_gain_db: float | Mapping[str, float] | None = None) -> DTARecording:
     """Read everything in an AEwin DTA file: hits, waveforms, time-driven data, setup.
 
     Parameters
     ----------
     path : path-like
-        The ``.DTA`` file (recognised by content).
+        The ``.DTA`` file (recognised by content), also a file that continues an earlier one
+        (message 8 with the first file's setup).
     waveform_reference : {"preamp-input", "preamp-output"}
         ``"preamp-input"`` (default): waveforms in volts at the preamp input, the same reference
         as AMP and the threshold (MistrasDTA's volts divided by ``10**(amplitude_offset_db/20)``,
@@ -523,6 +717,14 @@ def read_dta(path: str | os.PathLike, *, waveform_reference: str = "preamp-input
         gain removed, preamp gain not).
     skip_waveforms : bool
         Do not decode the waveforms (the Stream is empty).
+    preamp_gain_db : float or mapping, optional
+        The preamp gain in dB (one value, or per channel id), instead of setup sub-message 20.
+        Sub 20 is only "reserved for recording pre-amp gain" in the format and files exist where
+        it is wrong, so it is cross-checked: where hits and their waveforms are both present,
+        ``waveform peak (dB at the preamp output) - AMP`` must lie within [gain, gain + 1) dB
+        (AMP is truncated); if its median is more than 1 dB outside, a warning gives the gain the
+        waveforms imply and how to set it. The check is in
+        ``settings["channels"][ch]["preamp_gain_check"]``.
 
     Returns
     -------
@@ -531,8 +733,17 @@ def read_dta(path: str | os.PathLike, *, waveform_reference: str = "preamp-input
     Raises
     ------
     FormatError
-        Missing, empty, truncated, corrupted or mislabelled file, or content MistrasDTA cannot
-        decode.
+        Missing, empty, truncated, corrupted or mislabelled file.
+
+    Notes
+    -----
+    Hits and waveforms are decoded by MistrasDTA where it can; where it cannot (AE
+    characteristics it lacks, e.g. CHID 22 partial powers or 31; waveforms of a channel without a
+    gain setting), by aekit's own decoder of the same messages, which gives the same values on
+    files both read. Every characteristic whose size the AEwin definition gives is decoded;
+    undocumented ones with a known size are kept as raw integers (``chid31_raw``) and one of
+    unknown size ends the decoding of that hit's features (with a warning): the waveforms do not
+    depend on the hit data set and are never lost.
     """
     if waveform_reference not in ("preamp-input", "preamp-output"):
         raise ParameterError("waveform_reference", waveform_reference,
@@ -546,12 +757,25 @@ def read_dta(path: str | os.PathLike, *, waveform_reference: str = "preamp-input
     for _, mid, a, b in msgs:
         if mid == 173 and b > a and data[a] == 1 and (b - a - 9) % 2:
             raise FormatError(p, f"corrupted waveform message at offset {a - 1}: odd sample bytes")
-    rec, wfm = _read_bin(p, data, msgs, skip_wfm=skip_waveforms)
-    hits = _hits(p, rec, settings)
+    _apply_preamp_gain(p, settings, preamp_gain_db)
+    why = _needs_own_decoder(data, msgs, settings)
+    if why is None:
+        rec, wfm = _read_bin(p, data, msgs, skip_wfm=skip_waveforms)
+        hits = _hits(p, rec, settings)
+        settings["decoder"] = "MistrasDTA 0.1.7"
+    else:
+        with reading(p, "AEwin DTA file", errors=_PARSE_ERRORS):
+            rec = _decode_hits(p, data, msgs, settings)
+            wfm = [] if skip_waveforms else _decode_waveforms(p, data, msgs, settings)
+        names = [k for k in rec if k not in ("SSSSSSSS.mmmuuun", "CH")]
+        settings["decoder"] = f"aekit ({why})"
+        hits = _hits(p, rec, settings, names=names, n=len(rec["CH"]))
     traces = []
     hit_key = {(round(t * 4e6), c): i for i, (t, c) in enumerate(zip(hits["time"],
                                                                        hits["channel"]))}
     wave_index = pd.array([pd.NA] * len(hits), dtype="Int64")
+    pairs: dict[str, list[float]] = {}
+    amps = hits["amplitude_db"].to_numpy(dtype=float) if "amplitude_db" in hits else None
     for k, row in enumerate(wfm if len(wfm) else []):
         cid = str(int(row["CH"]))
         cs = settings["channels"].get(cid, {})
@@ -560,31 +784,88 @@ def read_dta(path: str | os.PathLike, *, waveform_reference: str = "preamp-input
         x = x * (mxin / 10.0)  # MistrasDTA assumes MXIN = 10 V
         offset = cs.get("amplitude_offset_db", 0.0)
         thr = cs.get("threshold")
+        t0 = float(row["SSSSSSSS.mmmuuun"])
+        hi = hit_key.get((round(t0 * 4e6), cid))
+        if hi is not None:
+            wave_index[hi] = k
+            if amps is not None and x.size and np.isfinite(amps[hi]):
+                peak = float(np.abs(x).max())
+                if peak > 0:
+                    pairs.setdefault(cid, []).append(20 * np.log10(peak / UV) - amps[hi])
+        full = mxin / 10 ** (cs.get("gain_db", 0.0) / 20)    # ADC full scale, preamp output
         if waveform_reference == "preamp-input":
             x = x / 10 ** (offset / 20)
+            full = full / 10 ** (offset / 20)
             gain = 0.0  # nothing left in the samples: dB(AE) come straight from the volts
             ref = "preamp input"
         else:
             gain = offset  # the preamp gain is still in the samples; aekit.hits subtracts it
             ref = f"preamp output (preamp gain {offset:g} dB not removed)"
             thr = None if thr is None else thr * 10 ** (offset / 20)
-        t0 = float(row["SSSSSSSS.mmmuuun"])
-        hi = hit_key.get((round(t0 * 4e6), cid))
-        if hi is not None:
-            wave_index[hi] = k
         traces.append(make_trace(
             x, sampling_rate=float(row["SRATE"]), trigger_time=t0,
             pretrigger=-int(row["TDLY"]), channel=cid, units="V", source_file=p, gain_db=gain,
             time_base=4e6,  # RTOT: integer ticks of 0.25 us
             extra={"trigger_time": t0, "reference": ref, "preamp_gain_db": offset,
                    "system_gain_db": cs.get("gain_db", 0.0),
-                   "threshold": thr,
+                   "threshold": thr, "full_scale": full,
                    "hit_index": None if hi is None else int(hi)}))
+    _check_preamp_gain(p, settings, pairs)
     if len(hits) and not skip_waveforms:
         attrs = hits.attrs
         hits["waveform_index"] = wave_index
         hits.attrs = attrs
     return DTARecording(hits=hits, waveforms=Stream(traces), time_driven=td, settings=settings)
+
+
+def _apply_preamp_gain(path: Path, settings: dict[str, Any],
+                       preamp_gain_db: float | Mapping[str, float] | None) -> None:
+    """Set each channel's amplitude offset from the user's preamp gain, else from sub 20."""
+    chans = settings.get("channels", {})
+    if preamp_gain_db is None:
+        for c in chans.values():
+            c["preamp_gain_source"] = "setup sub-message 20" if "preamp_gain_db" in c else "none"
+        return
+    if isinstance(preamp_gain_db, Mapping):
+        given = {str(k): v for k, v in preamp_gain_db.items()}
+    else:
+        given = {ch: preamp_gain_db for ch in chans}
+    for ch, v in given.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or \
+                not np.isfinite(v):
+            raise ParameterError("preamp_gain_db", v, f"must be a finite gain in dB (channel "
+                                                      f"{ch!r})")
+        c = chans.setdefault(ch, {})
+        if "preamp_gain_db" in c:
+            c["preamp_gain_db_setup"] = c["preamp_gain_db"]
+        c["preamp_gain_db"] = float(v)
+        c["amplitude_offset_db"] = float(v)
+        c["preamp_gain_source"] = "user"
+
+
+def _check_preamp_gain(path: Path, settings: dict[str, Any], pairs: dict[str, list[float]]):
+    """Compare each channel's preamp gain with ``waveform peak dB - AMP`` of its hits."""
+    bad = []
+    for ch, d in sorted(pairs.items()):
+        c = settings["channels"].setdefault(ch, {})
+        g = c.get("amplitude_offset_db", 0.0)
+        med = float(np.median(d))
+        # AMP = floor(peak dB at the input) and peak dB at the output = input + gain, so
+        # d = output dB - AMP lies in [gain, gain + 1); 1 dB more either way for the analog vs
+        # sampled peak
+        agrees = g - 1.0 <= med <= g + 2.0
+        c["preamp_gain_check"] = {"gain_db": g, "waveform_peak_minus_amp_db": round(med, 3),
+                                  "implied_gain_db": round(med - 0.5, 3), "hits": len(d),
+                                  "agrees": bool(agrees)}
+        if not agrees:
+            bad.append((ch, g, med - 0.5, len(d)))
+    if bad:
+        desc = "; ".join(f"channel {ch}: {g:g} dB in use, {imp:.1f} dB implied by {n} hit(s)"
+                         for ch, g, imp, n in bad)
+        warnings.warn(f"{path}: the preamp gain disagrees with the waveforms: the waveform peak "
+                      f"minus the hardware AMP is not the gain ({desc}). Amplitudes and thresholds "
+                      "of the waveforms would be off by the difference; pass "
+                      "read_dta(..., preamp_gain_db=<dB>) to set it", UserWarning, stacklevel=3)
 
 
 def read_dta_hits(path: str | os.PathLike) -> Catalogue:
