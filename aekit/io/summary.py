@@ -37,9 +37,13 @@ def _stream_facts(st: Stream) -> dict[str, Any]:
     n = [tr.stats.npts for tr in st]
     start = min(tr.stats.starttime for tr in st)
     end = max(tr.stats.endtime + tr.stats.delta for tr in st)
-    return {"records": len(st), "channels": sorted(st.channels(), key=_chan_key),
-            "sampling_rate": rates, "record_samples": (min(n), max(n)),
-            "start": start, "duration": end - start}
+    out = {"records": len(st), "channels": sorted(st.channels(), key=_chan_key),
+           "sampling_rate": rates, "record_samples": (min(n), max(n)),
+           "start": start, "duration": end - start}
+    if len(st) > len(st.channels()):
+        # several records per channel: gap-free (continuous-mode) or not
+        out["continuous"] = bool(st.is_contiguous())
+    return out
 
 
 def _chan_key(c: str):
@@ -184,6 +188,10 @@ def format_summary(d: dict[str, Any]) -> str:
         if rs:
             span = f" of {rs[0]} samples" if rs[0] == rs[1] else f" of {rs[0]}-{rs[1]} samples"
         rows.append(("waveform records", f"{d['records']}{span}"))
+    if "continuous" in d:
+        rows.append(("continuous", "yes: the records follow each other without a gap (one "
+                                   "exact trace per channel; aekit detect merges them)"
+                     if d["continuous"] else "no: gaps between records"))
     if "feature_records" in d:
         rows.append(("feature records", str(d["feature_records"])))
     if "time_driven" in d:
