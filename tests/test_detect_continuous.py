@@ -14,6 +14,7 @@ import pytest
 import aekit.io as aio
 from aekit.catalogue import read_catalogue
 from aekit.cli import main
+from aekit.core import Stream
 from aekit.errors import ParameterError
 from aekit.hits import detect
 
@@ -128,3 +129,25 @@ def test_info_says_continuous(continuous, capsys):
     assert "yes" in line
     assert main(["info", "--json", str(p)]) == 0
     assert '"continuous": true' in capsys.readouterr().out
+
+
+def test_make_trace_clock_is_exact_whatever_the_float_rounding_of_the_time():
+    """Record times as a reader may compute them (ticks * 1e-7: 137 of the bearing example's 490
+    record times are then off the 500 kHz grid by 3.5e-18 to 6.9e-18 s as floats). With the time
+    base the split into start index and origin is exact: origin 0.0 for every record."""
+    from aekit.io._common import make_trace
+
+    ticks = [k * LEN * (TIMEBASE // FS) for k in range(490)]
+    times = [t * 1e-7 for t in ticks]
+    float_residue = [t - round(t * FS) / FS for t in times]
+    assert sum(r != 0.0 for r in float_residue) == 137         # what the float split gave
+    traces = [make_trace(np.zeros(LEN), sampling_rate=FS, trigger_time=t, pretrigger=0,
+                         channel="1", units="V", source_file=None, time_base=TIMEBASE)
+              for t in times]
+    assert {tr.stats.origin_time for tr in traces} == {0.0}
+    assert [tr.stats.start_index for tr in traces] == [k * LEN for k in range(490)]
+    assert len(Stream(traces).merge()) == 1
+    # a record that is really off the sample grid (one 0.1 us tick) keeps that offset
+    off = make_trace(np.zeros(4), sampling_rate=FS, trigger_time=(ticks[3] + 1) * 1e-7,
+                     pretrigger=0, channel="1", units="V", source_file=None, time_base=TIMEBASE)
+    assert off.stats.start_index == 3 * LEN and off.stats.origin_time == pytest.approx(1e-7)

@@ -54,6 +54,7 @@ _OUT_CAP = 4096         # hits per kernel call before it returns to empty its bu
 _DEFAULT_CHUNK = 1 << 23
 _SPECTRUM_BATCH = 1 << 21   # float64 elements per batched FFT call (16 MiB)
 _INT_KINDS = "i"
+_DC_EPS = 64 * np.finfo(np.float64).eps   # AC below this fraction of the peak: pure DC
 
 _pool_lock = threading.Lock()
 _pool: cf.ThreadPoolExecutor | None = None
@@ -645,8 +646,14 @@ class HitDetector:
                     rows[j, :m[j]] = w[off:off + m[j]]
                 # an AE sensor passes no DC: each hit's mean is removed before the FFT
                 inside = np.arange(nfft)[None, :] < m[:, None]
+                scale = np.abs(rows).max(axis=1)
                 rows -= np.where(inside, (rows.sum(axis=1) / m)[:, None], 0.0)
-                fpk[sel], fcg[sel] = spectral_rows(rows, self.sampling_rate, self.centroid)
+                fp, fc = spectral_rows(rows, self.sampling_rate, self.centroid)
+                # nothing but DC (what is left is the rounding of the mean): no spectrum
+                dc = np.abs(rows).max(axis=1) <= _DC_EPS * scale
+                fp[dc] = np.nan
+                fc[dc] = np.nan
+                fpk[sel], fcg[sel] = fp, fc
 
     def _units(self) -> dict[str, str]:
         u = self.units or "unit"
