@@ -1,20 +1,27 @@
 """Speed and memory of the hit detector (run by hand; figures go to docs/performance.md).
 
-    .venv/bin/python benchmarks/bench_detect.py            # everything (~2-3 min)
+    .venv/bin/python benchmarks/bench_detect.py            # everything (~3-5 min)
     .venv/bin/python benchmarks/bench_detect.py --quick    # 1e7 samples, no 4 GiB file
+    .venv/bin/python benchmarks/bench_detect.py --smoke    # tiny sizes, a few seconds (tests)
 
-On one 1e8-sample sparse AE signal (1 MHz, 100 s: Gaussian noise of 10 uV rms with 500 decaying
-150 kHz bursts of 0.3-30 mV) it times, in the same run and interleaved, medians of ``--repeat``:
+Every table is timed *interleaved*: each repetition runs every case of that table once, in
+turn, so load changes on a shared machine hit all cases alike; medians of ``--repeat``. Each table
+has the read bound ``np.max`` of the same samples on one core in it.
 
-* the read bound: ``np.max`` of the same array (one core);
-* ``aekit.hits.detect`` on float32 and int16 (with calib), 1 and 2 threads, with and without the
-  per-hit FFT features;
-* ObsPy ``recursive_sta_lta`` + ``trigger_onset`` on the same float32 array;
-* vallenae 0.14 feature functions on the same hits (cut out with our first/last crossings).
-
-Then the streaming memory: a 4 GiB float32 file (np.memmap in /tmp, deleted afterwards) is
-detected in a fresh subprocess, once as a memmapped Trace and once fed chunk by chunk (``readinto`` one reused
-4 Mi-sample buffer); peak RSS from ``resource.getrusage`` there.
+1. Sparse: a 1e8-sample AE signal (1 MHz, 100 s: Gaussian noise of 10 uV rms with 500 decaying
+   150 kHz bursts of 0.3-30 mV). aekit on float32 and int16 (with calib), 1 and 2 threads, with
+   and without spectra; a 4-channel Stream; ObsPy ``recursive_sta_lta`` + ``trigger_onset`` and
+   vallenae 0.14's feature functions on the same hits (all in the interleaved loop).
+2. Dense: a real-like bearing signal (500 kHz carrier band of narrow-band noise, amplitude
+   modulated at the shaft rate, plus impacts) where hits cover > 50 % of the samples: aekit with
+   all features (exact spectra, spectra on a 4096-sample window) and without spectra, one core.
+3. Many short traces: a Stream of 1 ms records (the per-call and per-trace cost); ns per sample
+   and per trace, and the fixed cost of one ``detect`` call on 100 samples.
+4. Streaming cost: ``HitDetector.feed`` in chunks of 1, 64 and 4096 samples inside one long hit:
+   ns per sample (amortised O(1): the same for every chunk size up to the per-call cost).
+5. Memory (not with --quick/--smoke): a 4 GiB float32 file (np.memmap in /tmp, deleted
+   afterwards) detected in a fresh subprocess, once as a memmapped Trace and once fed chunk by
+   chunk (``readinto`` one reused 4 Mi-sample buffer); peak RSS from ``resource.getrusage``.
 """
 
 from __future__ import annotations
@@ -60,11 +67,20 @@ def timeit(fn, repeat: int) -> float:
 
 
 
+def interleaved(cases: dict, repeat: int) -> dict[str, float]:
+    """Median seconds of each case; every repetition runs all cases once, in turn."""
+    times = {k: [] for k in cases}
+    for _ in range(repeat):
+        for k, fn in cases.items():
+            times[k].append(timeit(fn, 1))
+    return {k: float(np.median(v)) for k, v in times.items()}
+
+
 def bench_speed(n: int, n_hits: int, repeat: int) -> dict:
     from obspy.signal.trigger import recursive_sta_lta, trigger_onset
     import vallenae.features as vf
 
-    from aekit.core import Trace
+    from aekit.core import Stream, Trace
     from aekit.hits import detect
 
     x, _ = make_signal(n, n_hits)
@@ -78,6 +94,10 @@ def bench_speed(n: int, n_hits: int, repeat: int) -> dict:
     res: dict = {"n": n, "bursts": n_hits}
     cat = detect(tr32, "45dB", **params, threads=1)
     res["hits"] = len(cat)
+    first = (cat.step.to_numpy(np.int64))
+    last = first + np.round(cat.duration.to_numpy() * FS).astype(np.int64)
+    thr = float(cat.settings["threshold"])
+    res["hit_samples"] = int(np.sum(last - first + 1))
 
     cases = {
         "np.max float32": lambda: np.max(x),
@@ -90,19 +110,12 @@ def bench_speed(n: int, n_hits: int, repeat: int) -> dict:
             cases[f"aekit {name} {th} thread(s), no spectra"] = (
                 lambda tr=tr, th=th: detect(tr, "45dB", **params, threads=th, spectra=False))
     # the same samples as a 4-channel Stream (channels in parallel with 2 threads)
-    from aekit.core import Stream
-
     q = n // 4
     st = Stream([Trace(x[k * q:(k + 1) * q], sampling_rate=FS, units="V", channel=str(k + 1))
                  for k in range(4)])
     for th in (1, 2):
         cases[f"aekit float32 4-channel Stream, {th} thread(s)"] = (
             lambda th=th: detect(st, "45dB", **params, threads=th))
-    times = {k: [] for k in cases}
-    for _ in range(repeat):                 # interleaved, so load changes hit all alike
-        for k, fn in cases.items():
-            times[k].append(timeit(fn, 1))
-    res["times"] = {k: float(np.median(v)) for k, v in times.items()}
 
     # ObsPy: STA 20 us, LTA 2 ms (samples), on/off 4/1.5; a float64 copy is made inside
     nsta, nlta = 20, 2000
@@ -111,15 +124,8 @@ def bench_speed(n: int, n_hits: int, repeat: int) -> dict:
         cft = recursive_sta_lta(x, nsta, nlta)
         return trigger_onset(cft, 4.0, 1.5)
 
-    res["times"]["obspy recursive_sta_lta+trigger_onset"] = timeit(obspy_run, max(repeat // 2, 1))
-    res["obspy_triggers"] = len(obspy_run())
-
-    # vallenae features on the same hits (our first/last crossings; volts)
-    first = (cat.step.to_numpy(np.int64))
-    last = first + np.round(cat.duration.to_numpy() * FS).astype(np.int64)
-    thr = float(cat.settings["threshold"])
-
     def vallenae_run():
+        # vallenae features on the same hits (our first/last crossings; volts)
         for f, l in zip(first, last):
             seg = x[f:l + 1]
             vf.peak_amplitude(seg)
@@ -130,9 +136,103 @@ def bench_speed(n: int, n_hits: int, repeat: int) -> dict:
             vf.counts(seg, thr)
             vf.rms(seg)
 
-    res["times"]["vallenae features on the hits"] = timeit(vallenae_run, repeat)
-    res["hit_samples"] = int(np.sum(last - first + 1))
+    cases["obspy recursive_sta_lta+trigger_onset"] = obspy_run
+    cases["vallenae features on the hits"] = vallenae_run
+    res["times"] = interleaved(cases, repeat)
+    res["obspy_triggers"] = len(obspy_run())
     return res
+
+
+def make_dense(n: int, fs: float = 5e5, seed: int = 0) -> np.ndarray:
+    """Real-like bearing signal (float32 V): narrow-band noise around 80 kHz (a resonance),
+    amplitude-modulated at a 25 Hz shaft rate, with an impact every 7 ms; hits cover most of it."""
+    rng = np.random.default_rng(seed)
+    out = np.empty(n, dtype=np.float32)
+    step = 1 << 22
+    for i0 in range(0, n, step):
+        m = min(step, n - i0)
+        t = (i0 + np.arange(m)) / fs
+        noise = rng.standard_normal(m)
+        # narrow-band: a 2-pole resonator driven by the noise, done by FFT filtering of the block
+        spec = np.fft.rfft(noise)
+        f = np.fft.rfftfreq(m, 1 / fs)
+        spec *= 1.0 / (1.0 + ((f - 8e4) / 6e3) ** 2)
+        band = np.fft.irfft(spec, m)
+        band *= 2e-3 / band.std()
+        env = 1.0 + 0.8 * np.sin(2 * np.pi * 25 * t)
+        imp = np.exp(-((t * 1e3) % 7.0) / 0.4) * np.sin(2 * np.pi * 1.2e5 * t) * 8e-3
+        out[i0:i0 + m] = (band * env + imp + rng.standard_normal(m) * 2e-5).astype(np.float32)
+    return out
+
+
+def bench_dense(n: int, repeat: int) -> dict:
+    from aekit.core import Trace
+    from aekit.hits import detect
+
+    fs = 5e5
+    x = make_dense(n, fs)
+    tr = Trace(x, sampling_rate=fs, units="V", channel="1")
+    params = dict(pdt="200us", hdt="800us", hlt="1000us", max_duration="100ms", threads=1)
+    detect(tr.slice(0, 2e-2), "50dB", **params)
+    cat = detect(tr, "50dB", **params, spectra=False)
+    cover = float((cat.duration.sum() * fs + len(cat)) / n)
+    cases = {
+        "np.max float32": lambda: np.max(x),
+        "aekit, all features, exact spectra": lambda: detect(tr, "50dB", **params),
+        "aekit, all features, spectra on 4096 samples": (
+            lambda: detect(tr, "50dB", spectrum_window="4096 samples", **params)),
+        "aekit, no spectra": lambda: detect(tr, "50dB", spectra=False, **params),
+    }
+    return {"n": n, "fs": fs, "hits": len(cat), "cover": cover,
+            "times": interleaved(cases, repeat)}
+
+
+def bench_many_short(n_traces: int, length: int, repeat: int) -> dict:
+    from aekit.core import Stream, Trace
+    from aekit.hits import detect
+
+    x, _ = make_signal(n_traces * length, max(n_traces // 2, 1), seed=3)
+    st = Stream([Trace(x[k * length:(k + 1) * length], sampling_rate=FS, units="V",
+                       channel=str(k % 4), start_index=k * 10 * length)
+                 for k in range(n_traces)])
+    one = x[:100].copy()
+    params = dict(pdt="200us", hdt="200us", hlt="200us", threads=1)
+    detect(st[:4], "45dB", **params)
+    cat = detect(st, "45dB", **params)
+    cases = {
+        "np.max over the same samples": lambda: np.max(x),
+        "aekit Stream of short traces": lambda: detect(st, "45dB", **params),
+        "aekit one call on 100 samples": lambda: detect(one, "45dB", sampling_rate=FS, **params),
+    }
+    return {"traces": n_traces, "length": length, "hits": len(cat),
+            "times": interleaved(cases, repeat)}
+
+
+def bench_streaming(n: int, repeat: int) -> dict:
+    """ns per sample of detection in chunks inside one long hit (a 20 kHz tone above threshold),
+    through ``detect(chunk_size=c)`` (the streaming path without a Catalogue per chunk), and the
+    cost of one public ``HitDetector.feed`` call that finishes no hit."""
+    from aekit.hits import HitDetector, detect
+
+    x = (np.sin(2 * np.pi * 2e4 * np.arange(n) / FS) * 1e-2).astype(np.float32)
+    kw = dict(sampling_rate=FS, hdt="200us", pdt="100us", threads=1)
+    detect(x[:5000], "45dB", chunk_size=64, **kw)
+    cases = {f"chunks of {c}": (lambda c=c: detect(x, "45dB", chunk_size=c, **kw))
+             for c in (1, 64, 4096)}
+    cases["np.max"] = lambda: np.max(x)
+    det = HitDetector("45dB", **{k: v for k, v in kw.items() if k != "threads"})
+    det.feed(x[:1])
+    one = x[1:2]
+    calls = 200
+
+    def feeds():
+        for _ in range(calls):
+            det.feed(one)
+
+    cases["HitDetector.feed, 1 sample, per call"] = feeds
+    t = interleaved(cases, repeat)
+    t["HitDetector.feed, 1 sample, per call"] /= calls
+    return {"n": n, "times": t}
 
 
 _CHILD = r"""
@@ -213,26 +313,39 @@ def bench_memory(gib: float, tmpdir: str) -> list[dict]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="1e7 samples, no memory test")
-    ap.add_argument("--n", type=float, default=1e8, help="samples of the speed test")
+    ap.add_argument("--smoke", action="store_true",
+                    help="tiny sizes, every table, a few seconds (for the smoke test)")
+    ap.add_argument("--n", type=float, default=1e8, help="samples of the sparse speed test")
+    ap.add_argument("--dense-n", type=float, default=5e7, help="samples of the dense test")
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--gib", type=float, default=4.0, help="size of the streaming file")
     ap.add_argument("--tmp", default="/tmp")
     ap.add_argument("--json", default=None, help="also write the results here")
     ap.add_argument("--memory-only", action="store_true", help="only the streaming test")
     args = ap.parse_args(argv)
-    n = int(1e7 if args.quick else args.n)
+    if args.smoke:
+        n, dense_n, repeat, short, stream_n = int(2e5), int(1e5), 1, (100, 1000), 2000
+    elif args.quick:
+        n, dense_n, repeat, short, stream_n = int(1e7), int(1e7), args.repeat, (5000, 1000), 50000
+    else:
+        n, dense_n, repeat = int(args.n), int(args.dense_n), args.repeat
+        short, stream_n = (100_000, 1000), 200_000
     n_hits = max(int(500 * n / 1e8), 5)
     res = {"machine": machine()}
-    if not args.quick:
+    if not (args.quick or args.smoke):
         res["memory"] = bench_memory(args.gib, args.tmp)
     if args.memory_only:
         for m in res["memory"]:
             print(json.dumps(m))
         return 0
-    res["speed"] = bench_speed(n, n_hits, args.repeat)
-    t = res["speed"]["times"]
+    res["speed"] = bench_speed(n, n_hits, repeat)
+    res["dense"] = bench_dense(dense_n, repeat)
+    res["short"] = bench_many_short(*short, repeat)
+    res["streaming"] = bench_streaming(stream_n, repeat)
     print(json.dumps(res["machine"]))
-    print(f"signal: {n:.3g} samples, {res['speed']['hits']} hits "
+
+    t = res["speed"]["times"]
+    print(f"\n1. sparse: {n:.3g} samples, {res['speed']['hits']} hits "
           f"({res['speed']['hit_samples']} samples in hits), "
           f"obspy triggers {res['speed']['obspy_triggers']}")
     mx = t["np.max float32"]
@@ -244,6 +357,35 @@ def main(argv=None) -> int:
     for th in (1, 2):
         print(f"speed-up over ObsPy, float32, {th} thread(s): "
               f"{ob / t[f'aekit float32 {th} thread(s)']:.1f}x")
+
+    d = res["dense"]
+    t = d["times"]
+    print(f"\n2. dense: {d['n']:.3g} samples at {d['fs'] / 1e3:g} kHz, {d['hits']} hits covering "
+          f"{100 * d['cover']:.0f} % of the samples")
+    mx = t["np.max float32"]
+    print(f"{'case':48s} {'median s':>10s} {'ns/sample':>10s} {'x np.max':>9s}")
+    for k, v in t.items():
+        print(f"{k:48s} {v:10.4f} {1e9 * v / d['n']:10.2f} {v / mx:9.2f}")
+
+    d = res["short"]
+    t = d["times"]
+    ns = d["traces"] * d["length"]
+    per = t["aekit Stream of short traces"]
+    print(f"\n3. many short traces: {d['traces']} traces of {d['length']} samples, "
+          f"{d['hits']} hits")
+    print(f"np.max over the same samples: {1e9 * t['np.max over the same samples'] / ns:.2f} "
+          f"ns/sample; aekit: {1e9 * per / ns:.2f} ns/sample, {1e6 * per / d['traces']:.1f} "
+          f"us/trace, {per / t['np.max over the same samples']:.1f}x np.max; one detect call on "
+          f"100 samples: {1e3 * t['aekit one call on 100 samples']:.2f} ms")
+
+    d = res["streaming"]
+    t = d["times"]
+    print(f"\n4. streaming inside one {d['n']}-sample hit, detect(chunk_size=c), ns per sample:")
+    for k, v in t.items():
+        if k.startswith("HitDetector"):
+            print(f"{k:40s} {1e6 * v:10.1f} us per call")
+        else:
+            print(f"{k:40s} {1e9 * v / d['n']:10.1f}")
     for m in res.get("memory", []):
         print(f"streaming {m['mode']:8s}: {m['file_gib']:.2f} GiB, {m['samples']:.3g} samples, "
               f"{m['hits']} hits, {m['seconds']:.1f} s ({m['samples'] / m['seconds'] / 1e6:.0f} "

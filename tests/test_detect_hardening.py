@@ -177,3 +177,24 @@ def test_cli_refuses_unitless_values_for_physical_traces(tmp_path, capsys, extra
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and hint in err[0] and "no unit" in err[0]
     assert not out.exists()
+
+
+def test_fast_catalogue_equals_make_catalogue():
+    """The detector builds its Catalogue in one go; it must equal make_catalogue's, dtypes too."""
+    from aekit.catalogue import make_catalogue
+    from aekit.hits.detector import _fast_catalogue
+
+    x = _long_hit_signal()
+    det = HitDetector(1.0, sampling_rate=FS, hdt="30us", keep_waveforms=True)
+    cols = det._feed_cols(x)
+    assert det._flush_cols() is None and len(cols["step"]) == 2
+    fast = _fast_catalogue(cols, units={"energy": "eu"}, settings={"a": 1}, files=["f"])
+    ref = make_catalogue(cols, source="detected", units={"energy": "eu"}, settings={"a": 1},
+                         files=["f"])
+    pd.testing.assert_frame_equal(pd.DataFrame(fast).drop(columns="waveform"),
+                                  pd.DataFrame(ref).drop(columns="waveform"), check_exact=True)
+    assert list(fast.columns) == list(ref.columns)
+    assert fast.attrs == ref.attrs
+    empty = HitDetector(1.0, sampling_rate=FS, hdt="30us").feed(np.zeros(5))
+    assert list(empty.columns) == list(detect(x, 1.0, hdt="30us", sampling_rate=FS).columns)
+    assert str(empty.step.dtype) == "Int64" and str(empty.channel.dtype) == "string"

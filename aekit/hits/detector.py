@@ -35,7 +35,9 @@ from typing import Any
 
 import numpy as np
 
-from aekit.catalogue import Catalogue, make_catalogue
+import pandas as pd
+
+from aekit.catalogue import COLUMNS, Catalogue, make_catalogue
 from aekit.errors import ParameterError
 from aekit.hits import _kernels as K
 from aekit.hits.features import (EU, db_reference_for, next_pow2, parse_threshold, parse_time,
@@ -271,6 +273,7 @@ class HitDetector:
         self._tb_start = 0
         self._need_tail = self.spectra or self.keep_waveforms
         self._sat_cache: dict[np.dtype, float] = {}
+        self._empty: dict[str, np.ndarray] | None = None
         self._broken = False
         self._flushed = False
 
@@ -405,9 +408,9 @@ class HitDetector:
         self._tb_len += need
 
     def _catalogue(self, cols: dict[str, np.ndarray]) -> Catalogue:
-        return make_catalogue(cols, source="detected", units=self._units(),
-                              settings={"channels": {self.channel: self.settings()}},
-                              files=[self.source_file] if self.source_file else None)
+        return _fast_catalogue(cols, units=self._units(),
+                               settings={"channels": {self.channel: self.settings()}},
+                               files=[self.source_file] if self.source_file else None)
 
     # -- public ----------------------------------------------------------------------------------
     def feed(self, chunk: Any) -> Catalogue:
@@ -426,8 +429,16 @@ class HitDetector:
         """
         cols = self._feed_cols(chunk)
         if cols is None:
-            cols = self._columns(np.zeros((0, K.OI_SIZE), np.int64), np.zeros((0, K.OF_SIZE)), [])
+            return self._empty_catalogue()
         return self._catalogue(cols)
+
+    def _empty_catalogue(self) -> Catalogue:
+        """An empty catalogue of this detector: built once, then copied (building a Catalogue
+        costs milliseconds, which small feeds that finish no hit should not pay)."""
+        if self._empty is None:
+            self._empty = self._columns(np.zeros((0, K.OI_SIZE), np.int64),
+                                        np.zeros((0, K.OF_SIZE)), [])
+        return self._catalogue(self._empty)
 
     def _feed_cols(self, chunk: Any) -> dict[str, np.ndarray] | None:
         if self._broken:
@@ -493,7 +504,7 @@ class HitDetector:
         """End of the data: return the hit still open (if any) and close the detector."""
         cols = self._flush_cols()
         if cols is None:
-            cols = self._columns(np.zeros((0, K.OI_SIZE), np.int64), np.zeros((0, K.OF_SIZE)), [])
+            return self._empty_catalogue()
         return self._catalogue(cols)
 
     def _flush_cols(self) -> dict[str, np.ndarray] | None:
@@ -737,8 +748,35 @@ def _concat(parts: list[dict[str, np.ndarray]], settings: dict, units: dict, fil
         cols["saturated"] = np.zeros(0, dtype=bool)
         if keep_waveforms:
             cols["waveform"] = np.zeros(0, dtype=object)
-    return make_catalogue(cols, source="detected", units=units,
-                          settings={"channels": settings, **_common(settings)}, files=files)
+    return _fast_catalogue(cols, units=units,
+                           settings={"channels": settings, **_common(settings)}, files=files)
+
+
+def _fast_catalogue(cols: dict[str, np.ndarray], *, units: dict, settings: dict,
+                    files: list[str] | None) -> Catalogue:
+    """``make_catalogue(cols, source="detected", ...)``, built in one DataFrame construction.
+
+    The detector's columns already have their final dtypes except the nullable ``Int64`` and
+    ``string`` ones, so each column is converted once and the frame built at once instead of
+    column by column (which cost milliseconds per call: the fixed cost of a small ``detect``).
+    ``tests/test_detect_hardening.py`` checks that the result equals :func:`make_catalogue`'s.
+    """
+    order = [c for c in COLUMNS if c in cols] + [c for c in cols if c not in COLUMNS]
+    data = {}
+    for c in order:
+        v = cols[c]
+        want = COLUMNS[c].dtype if c in COLUMNS else None
+        if want is None or str(getattr(v, "dtype", "")) == want:
+            data[c] = v
+        elif want == "Int64":
+            data[c] = pd.arrays.IntegerArray(np.asarray(v, dtype=np.int64),
+                                             np.zeros(len(v), dtype=bool))
+        else:
+            data[c] = pd.array(v, dtype=want)
+    cat = Catalogue(pd.DataFrame(data, copy=False))
+    cat.attrs = {"source": "detected", "units": dict(units or {}),
+                 "settings": dict(settings or {}), "files": [str(f) for f in (files or [])]}
+    return cat
 
 
 def _common(settings: dict) -> dict:
