@@ -6,7 +6,9 @@
 
 Every table is timed *interleaved*: each repetition runs every case of that table once, in
 turn, so load changes on a shared machine hit all cases alike; medians of ``--repeat``. Each table
-has the read bound ``np.max`` of the same samples on one core in it.
+has the read bound ``np.max`` of the same samples on one core in it. Times are process CPU time
+(all threads; on a shared, overloaded machine wall time mostly measures the other users), or wall
+time with ``--wall``; with 2 threads the CPU time adds both threads.
 
 1. Sparse: a 1e8-sample AE signal (1 MHz, 100 s: Gaussian noise of 10 uV rms with 500 decaying
    150 kHz bursts of 0.3-30 mV). aekit on float32 and int16 (with calib), 1 and 2 threads, with
@@ -57,12 +59,18 @@ def make_signal(n: int, n_hits: int, seed: int = 0) -> tuple[np.ndarray, np.ndar
     return x, starts
 
 
+#: Clock of every figure: "cpu" (process CPU time, all threads: on a shared, overloaded machine
+#: wall time measures the other users' load) or "wall" (--wall).
+CLOCK = {"fn": time.process_time, "name": "cpu"}
+
+
 def timeit(fn, repeat: int) -> float:
     ts = []
+    clock = CLOCK["fn"]
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        ts.append(time.perf_counter() - t0)
+        ts.append(clock() - t0)
     return float(np.median(ts))
 
 
@@ -322,7 +330,11 @@ def main(argv=None) -> int:
     ap.add_argument("--tmp", default="/tmp")
     ap.add_argument("--json", default=None, help="also write the results here")
     ap.add_argument("--memory-only", action="store_true", help="only the streaming test")
+    ap.add_argument("--wall", action="store_true",
+                    help="time with the wall clock (default: process CPU time, all threads)")
     args = ap.parse_args(argv)
+    if args.wall:
+        CLOCK.update(fn=time.perf_counter, name="wall")
     if args.smoke:
         n, dense_n, repeat, short, stream_n = int(2e5), int(1e5), 1, (100, 1000), 2000
     elif args.quick:
@@ -342,7 +354,9 @@ def main(argv=None) -> int:
     res["dense"] = bench_dense(dense_n, repeat)
     res["short"] = bench_many_short(*short, repeat)
     res["streaming"] = bench_streaming(stream_n, repeat)
+    res["clock"] = CLOCK["name"]
     print(json.dumps(res["machine"]))
+    print(f"clock: {CLOCK['name']} time (medians of {repeat} interleaved repeats)")
 
     t = res["speed"]["times"]
     print(f"\n1. sparse: {n:.3g} samples, {res['speed']['hits']} hits "

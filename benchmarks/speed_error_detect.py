@@ -201,6 +201,52 @@ def plot(res: dict, outdir: Path) -> list[str]:
     return [str(p1.relative_to(ROOT)), str(p2.relative_to(ROOT))]
 
 
+def window_error(windows=(1024, 4096, 16384, 65536), dense_n=int(2.5e6)) -> dict:
+    """Error of spectra on a bounded window (``spectrum_window``) against the exact FFT of the
+    whole hit: the 4 real Vallen steel-plate hits (~100,000 samples each, 5 MHz) and the dense
+    bearing-like signal of bench_detect.py (hits cut at 100 ms, 500 kHz)."""
+    import aekit.io as aio
+    from aekit.datasets import fetch
+    from aekit.hits import detect
+    from bench_detect import make_dense
+
+    out: dict = {}
+    try:
+        st = aio.read_tradb(fetch("vallen-steel-plate") / "sample.tradb")
+    except Exception as exc:                       # no data: say so, keep the dense part
+        out["vallen"] = {"skipped": str(exc)}
+        st = None
+    sets = []
+    if st is not None:
+        sets.append(("vallen steel plate (4 hits, 5 MHz)", st,
+                     dict(hdt="250us", hlt="2us"), "40dB"))
+    from aekit.core import Trace
+
+    x = make_dense(dense_n)
+    sets.append((f"dense bearing-like ({dense_n:.3g} samples, 500 kHz)",
+                 Trace(x, sampling_rate=5e5, units="V"),
+                 dict(pdt="200us", hdt="800us", hlt="1000us", max_duration="100ms"), "50dB"))
+    for name, data, kw, thr in sets:
+        ref = detect(data, thr, **kw)
+        rows = {}
+        for w in windows:
+            cat = detect(data, thr, spectrum_window=f"{w} samples", **kw)
+            assert cat.step.tolist() == ref.step.tolist()
+            long = (ref.duration * ref.attrs["settings"]["channels"][
+                next(iter(ref.attrs["settings"]["channels"]))]["sampling_rate"] >= w).to_numpy()
+            r = {}
+            for c in ("frequency_peak", "frequency_centroid"):
+                e = np.abs(cat[c].to_numpy(float) - ref[c].to_numpy(float)) / \
+                    ref[c].to_numpy(float)
+                e = e[long & np.isfinite(e)]
+                r[c] = {"median": float(np.median(e)) if e.size else 0.0,
+                        "p90": float(np.percentile(e, 90)) if e.size else 0.0,
+                        "max": float(e.max()) if e.size else 0.0, "hits": int(e.size)}
+            rows[w] = r
+        out[name] = {"hits": len(ref), "windows": rows}
+    return out
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=float, default=1e7)
@@ -208,8 +254,23 @@ def main(argv=None) -> None:
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--json", default="/tmp/speed_error_detect.json")
     ap.add_argument("--no-plot", action="store_true")
+    ap.add_argument("--spectrum-window", action="store_true",
+                    help="only the error of spectra on a bounded window vs the exact FFT")
     a = ap.parse_args(argv)
     info = machine()
+    if a.spectrum_window:
+        res = window_error()
+        print(json.dumps(info))
+        print(f"{'signal':44s} {'window':>7s} {'feature':>19s} {'hits':>5s} {'median':>9s} "
+              f"{'p90':>9s} {'max':>9s}")
+        for name, d in res.items():
+            for w, r in d.get("windows", {}).items():
+                for c, e in r.items():
+                    print(f"{name:44s} {w:7d} {c:>19s} {e['hits']:5d} {e['median']:9.2e} "
+                          f"{e['p90']:9.2e} {e['max']:9.2e}")
+        Path(a.json).write_text(json.dumps({"machine": info, "window_error": res}, indent=1,
+                                           default=str))
+        return
     res = run_bench(int(a.n), a.bursts, a.repeat)
     res["machine"] = info
     res["load_after"] = os.getloadavg()

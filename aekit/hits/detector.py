@@ -650,18 +650,16 @@ class HitDetector:
             for b0 in range(0, idx.size, per):
                 sel = idx[b0:b0 + per]
                 rows = np.zeros((sel.size, nfft))
-                m = np.empty(sel.size, dtype=np.int64)
+                dc = np.zeros(sel.size, dtype=bool)
                 for j, k in enumerate(sel.tolist()):
                     off, w = waves[k]
-                    m[j] = lens[k]
-                    rows[j, :m[j]] = w[off:off + m[j]]
-                # an AE sensor passes no DC: each hit's mean is removed before the FFT
-                inside = np.arange(nfft)[None, :] < m[:, None]
-                scale = np.abs(rows).max(axis=1)
-                rows -= np.where(inside, (rows.sum(axis=1) / m)[:, None], 0.0)
+                    seg = w[off:off + lens[k]]
+                    hi_, lo_ = seg.max(), seg.min()
+                    # nothing but DC (a constant, up to the rounding of its mean): no spectrum
+                    dc[j] = hi_ - lo_ <= _DC_EPS * max(abs(hi_), abs(lo_))
+                    # an AE sensor passes no DC: each hit's mean is removed before the FFT
+                    np.subtract(seg, seg.sum() / seg.size, out=rows[j, :seg.size])
                 fp, fc = spectral_rows(rows, self.sampling_rate, self.centroid)
-                # nothing but DC (what is left is the rounding of the mean): no spectrum
-                dc = np.abs(rows).max(axis=1) <= _DC_EPS * scale
                 fp[dc] = np.nan
                 fc[dc] = np.nan
                 fpk[sel], fcg[sel] = fp, fc

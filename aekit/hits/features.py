@@ -266,10 +266,9 @@ def spectral_features(w: np.ndarray, sampling_rate: float,
     (nan, nan)
     """
     w = np.asarray(w, dtype=np.float64)
-    scale = float(np.abs(w).max()) if w.size else 0.0
-    w = w - w.mean() if w.size else w
-    if not w.size or float(np.abs(w).max()) <= 64 * np.finfo(np.float64).eps * scale:
-        return math.nan, math.nan       # nothing but DC (and the rounding of its mean)
+    if not w.size or w.max() - w.min() <= 64 * np.finfo(np.float64).eps * np.abs(w).max():
+        return math.nan, math.nan       # nothing but DC (a constant, up to rounding)
+    w = w - w.sum() / w.size
     nfft = next_pow2(w.size)
     rows = np.zeros((1, nfft))
     rows[0, :w.size] = w
