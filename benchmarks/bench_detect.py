@@ -330,6 +330,7 @@ def main(argv=None) -> int:
     ap.add_argument("--tmp", default="/tmp")
     ap.add_argument("--json", default=None, help="also write the results here")
     ap.add_argument("--memory-only", action="store_true", help="only the streaming test")
+    ap.add_argument("--no-memory", action="store_true", help="skip the 4 GiB streaming test")
     ap.add_argument("--wall", action="store_true",
                     help="time with the wall clock (default: process CPU time, all threads)")
     args = ap.parse_args(argv)
@@ -344,7 +345,7 @@ def main(argv=None) -> int:
         short, stream_n = (100_000, 1000), 200_000
     n_hits = max(int(500 * n / 1e8), 5)
     res = {"machine": machine()}
-    if not (args.quick or args.smoke):
+    if not (args.quick or args.smoke or args.no_memory):
         res["memory"] = bench_memory(args.gib, args.tmp)
     if args.memory_only:
         for m in res["memory"]:
