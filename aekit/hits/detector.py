@@ -529,6 +529,14 @@ class HitDetector:
         return int(self._st[K.ST_MASKED])
 
     @property
+    def _pieces(self) -> list[tuple[int, np.ndarray]]:
+        """The retained tail as ``[(global start, raw samples)]`` (one piece now; kept for
+        benchmarks/stability_long.py, which measures its size)."""
+        if not self._tb_len:
+            return []
+        return [(self._tb_start, self._tb[self._tb_head:self._tb_head + self._tb_len])]
+
+    @property
     def samples_seen(self) -> int:
         """Number of samples fed so far."""
         return self._g
