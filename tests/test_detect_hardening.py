@@ -198,3 +198,14 @@ def test_fast_catalogue_equals_make_catalogue():
     empty = HitDetector(1.0, sampling_rate=FS, hdt="30us").feed(np.zeros(5))
     assert list(empty.columns) == list(detect(x, 1.0, hdt="30us", sampling_rate=FS).columns)
     assert str(empty.step.dtype) == "Int64" and str(empty.channel.dtype) == "string"
+
+
+def test_a_hit_is_returned_by_the_feed_that_decides_it():
+    """A hit whose HDT runs out inside a chunk comes back from that feed (the block fast path
+    stops where the hit ends), also after long in-hit blocks."""
+    x = np.zeros(5000)
+    x[100:3000] = np.sin(np.arange(2900) / 2.0) * 2.0
+    det = HitDetector(1.0, sampling_rate=FS, hdt="20us")
+    first = det.feed(x[:4000])               # the hit ends at about 3020 < 4000
+    assert len(first) == 1 and int(first.step[0]) == 100
+    assert len(det.feed(x[4000:])) == 0 and len(det.flush()) == 0

@@ -250,8 +250,15 @@ def process_chunk(x, flags, B, g0, start, par, hi, lo, sat, st, sf, out_i, out_f
                     amax = bmax if bmax > amax else amax
                     if bmax >= sat:
                         satf = 1
-                    prev_above = pa
-                    j = e
+                    stop = last + hdt + 1 - g0
+                    if stop < e:
+                        # the hit ends inside the block (HDT after its last crossing): stop
+                        # there so that it is emitted now; nothing after it crosses
+                        prev_above = 0
+                        j = stop
+                    else:
+                        prev_above = pa
+                        j = e
                     continue
                 slow_end = e
             v = x[j]

@@ -274,8 +274,9 @@ def _hit_layout(path: Path, settings: dict[str, Any]) -> list[tuple[str, int, in
         if c in CHIDS:
             name, size, dt, f = CHIDS[c]
             if dt == "raw":
-                warnings.warn(f"{path}: AE characteristic CHID {c} (reserved, {size} bytes) is kept "
-                              f"as a raw integer (column chid{c}_raw)", UserWarning, stacklevel=4)
+                warnings.warn(f"{path}: AE characteristic CHID {c} (reserved, {size} bytes) is "
+                              f"kept as a raw integer (column chid{c}_raw)", UserWarning,
+                              stacklevel=4)
         elif c in UNDOCUMENTED_CHID_SIZES:
             name, size, dt, f = f"CHID{c}", UNDOCUMENTED_CHID_SIZES[c], "raw", 1.0
             warnings.warn(f"{path}: AE characteristic CHID {c} is not in the AEwin data file "
