@@ -207,5 +207,5 @@ def test_a_hit_is_returned_by_the_feed_that_decides_it():
     x[100:3000] = np.sin(np.arange(2900) / 2.0) * 2.0
     det = HitDetector(1.0, sampling_rate=FS, hdt="20us")
     first = det.feed(x[:4000])               # the hit ends at about 3020 < 4000
-    assert len(first) == 1 and int(first.step[0]) == 100
+    assert len(first) == 1 and int(first.step[0]) == 102   # sin(1) * 2 is the first >= 1
     assert len(det.feed(x[4000:])) == 0 and len(det.flush()) == 0
