@@ -206,6 +206,8 @@ def test_a_hit_is_returned_by_the_feed_that_decides_it():
     x = np.zeros(5000)
     x[100:3000] = np.sin(np.arange(2900) / 2.0) * 2.0
     det = HitDetector(1.0, sampling_rate=FS, hdt="20us")
-    first = det.feed(x[:4000])               # the hit ends at about 3020 < 4000
+    # the last crossing is near 2999, HDT (20 samples) runs out near 3020, inside the chunk's
+    # last block [2560, 3050), which has crossings
+    first = det.feed(x[:3050])
     assert len(first) == 1 and int(first.step[0]) == 102   # sin(1) * 2 is the first >= 1
-    assert len(det.feed(x[4000:])) == 0 and len(det.flush()) == 0
+    assert len(det.feed(x[3050:])) == 0 and len(det.flush()) == 0
