@@ -21,6 +21,7 @@ from dem.packing import ParticleSet, generate_specimen
 from dem.presets import longmaxi_shale, paper_sensors
 from dem.scene import (JointSet, Loading, Material, Recording, Scene, Sensor, Sensors, Specimen,
                        TimeStep)
+from dem.sweep import sweep  # noqa: F401  (batch runs on dask; issue 16)
 
 __all__ = ["Scene", "Specimen", "Material", "JointSet", "Loading", "Sensor", "Sensors",
            "Recording", "TimeStep", "ParticleSet", "generate_specimen", "Simulation",

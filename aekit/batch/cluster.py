@@ -109,10 +109,9 @@ def cluster(client: Any = None, *, workers: int | None = None, scheduler: str | 
             cl.close()
         return
     n = workers if workers is not None else default_workers(n_tasks)
-    has_bokeh = importlib.util.find_spec("bokeh") is not None
+    # a free port: several batches (or users) on one machine must not fight over 8787
     lc = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, env=dict(WORKER_ENV),
-                      dashboard_address=":0" if has_bokeh else None,
-                      silence_logs=logging.ERROR)
+                      dashboard_address=":0", silence_logs=logging.ERROR)
     try:
         cl = Client(lc)
         try:
@@ -132,7 +131,9 @@ def _announce(cl: Any, quiet: bool) -> None:
     except Exception:  # noqa: BLE001 - a diagnostic only
         services = {}
     if "dashboard" in services:
-        print(f"dask dashboard: {cl.dashboard_link}", file=sys.stderr)
+        hint = "" if importlib.util.find_spec("bokeh") is not None else \
+            " (install bokeh for its plots)"
+        print(f"dask dashboard: {cl.dashboard_link}{hint}", file=sys.stderr)
 
 
 class Progress:
