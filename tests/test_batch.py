@@ -258,3 +258,25 @@ def test_bad_arguments(tmp_path):
         batch_detect(tmp_path, THR, output=tmp_path / "o", hdt="1us", hlt_origin="x")
     with pytest.raises(ParameterError, match="workers"):
         batch_detect(tmp_path, THR, output=tmp_path / "o", hdt="1us", workers=0)
+
+
+def test_batch_cli(tmp_path, capsys):
+    from aekit.cli import main
+
+    d = tmp_path / "in"
+    files = write_recordings(d, 3, n_samples=20_000, seed=12, formats=("npy", "wav"))
+    args = ["batch", "detect", str(d / "*"), "-o", str(tmp_path / "hits"), "--threshold", THR,
+            "--hdt", OPTS["hdt"], "--pdt", OPTS["pdt"], "--hlt", OPTS["hlt"],
+            "--sampling-rate", str(HINTS["sampling_rate"]), "--units", "V", "--workers", "1"]
+    assert main(args) == 0
+    err = capsys.readouterr().err
+    assert "3 file(s): 3 detected, 0 current, 0 failed" in err
+    assert "dask dashboard: http" in err
+    cat = aekit.read(tmp_path / "hits" / "catalogue.parquet")
+    assert_same_hits(cat, pd.concat([pd.DataFrame(serial(f)) for f in files], ignore_index=True))
+    assert main([*args, "--quiet"]) == 0            # all current: no cluster is even started
+    (d / "zz.npy").write_bytes(b"\x93NUMPY garbage")
+    assert main([*args, "--quiet"]) == 1             # one file failed, the others current
+    assert len(pd.read_parquet(tmp_path / "hits" / "errors.parquet")) == 1
+    assert main([*args[:-2], "--scheduler", "nonsense://nowhere", "--quiet"]) == 2
+    assert "scheduler" in capsys.readouterr().err

@@ -11,12 +11,14 @@ Layout of the output folder ``OUT``:
   (``aekit.read`` / ``aekit.read_catalogue`` / ``dask.dataframe.read_parquet``);
 * ``OUT/errors.parquet``: one row per input that failed (file, sha256, error, message).
 
-Every file is written atomically. A re-run skips the inputs whose part is current (same sha256,
-same settings) and retries the rest, so an interrupted batch resumes where it stopped.
+Every file is written atomically. A re-run skips the inputs whose part is current (same size and
+sha256, hashed in this process, and the same settings) and retries the rest, so an interrupted
+batch resumes where it stopped; when everything is current no cluster is started at all.
 """
 
 from __future__ import annotations
 
+import contextlib
 import glob
 import hashlib
 import json
@@ -188,13 +190,11 @@ def _error(path: str, exc: BaseException, sha: str | None) -> dict:
             "message": str(exc)}
 
 
-def _first_task(path: str, spec: dict, expected_sha: str | None) -> dict:
-    """Hash, skip if current, else detect the whole file or report how to split it."""
+def _first_task(path: str, spec: dict) -> dict:
+    """Hash and read a file; detect it whole, or report how many pieces to cut it into."""
     sha = None
     try:
         sha = sha256_file(path)
-        if expected_sha is not None and sha == expected_sha:
-            return {"kind": "skip", "file": path, "sha256": sha}
         stream, fmt = _load(path, spec["hints"])
         lengths = [len(tr) for tr in stream]
         info = {"file": path, "sha256": sha, "format": fmt, "size": os.path.getsize(path),
@@ -460,15 +460,25 @@ db_reference, mask_nonfinite, spectra, centroid
     pieces: dict[str, dict] = {}
     n_det = n_skip = n_hits = n_samples = 0
     bar = Progress(len(files), "batch detect", enabled=progress)
+    todo = []
+    for f in files:  # current parts are checked here, so a batch with nothing to do starts no
+        meta = _part_meta(part_of[f]) if resume else None        # cluster
+        if meta and meta.get("key") == key and meta.get("size") == os.path.getsize(f) and \
+                meta.get("sha256") == sha256_file(f):
+            written[f] = part_of[f]
+            n_skip += 1
+            bar.done(skipped=True)
+        else:
+            todo.append(f)
     try:
-        with cluster(client, workers=workers, scheduler=scheduler, n_tasks=len(files),
-                     quiet=not progress) as cl:
+        with contextlib.ExitStack() as stack:
+            cl = stack.enter_context(cluster(client, workers=workers, scheduler=scheduler,
+                                             n_tasks=len(todo), quiet=not progress)) \
+                if todo else None
             futs = []
             owner: dict[str, str] = {}
-            for f in files:
-                meta = _part_meta(part_of[f]) if resume else None
-                expected = meta.get("sha256") if meta and meta.get("key") == key else None
-                futs.append(cl.submit(_first_task, f, spec, expected, pure=False))
+            for f in todo:
+                futs.append(cl.submit(_first_task, f, spec, pure=False))
                 owner[futs[-1].key] = f
             ac = as_completed(futs)
             for fut in ac:
@@ -490,10 +500,6 @@ db_reference, mask_nonfinite, spectra, centroid
                             g.cancel()
                         raise FormatError(f, f"{res['error']}: {res['message']} (--strict: "
                                              "batch stopped)")
-                elif kind == "skip":
-                    written[f] = part_of[f]
-                    n_skip += 1
-                    bar.done(skipped=True)
                 elif kind == "hits":
                     meta = {k: res[k] for k in ("file", "sha256", "format", "size", "samples")}
                     n_hits += _write_part(part_of[f], res["frame"], res["attrs"],
