@@ -185,6 +185,13 @@ def _load(path: str, hints: dict):
     return data, fmt
 
 
+def _plain(cat: Catalogue) -> pd.DataFrame:
+    """The table without its attrs (pandas deep-copies attrs on every operation)."""
+    df = pd.DataFrame(cat)
+    df.attrs = {}
+    return df
+
+
 def _error(path: str, exc: BaseException, sha: str | None) -> dict:
     return {"kind": "error", "file": path, "sha256": sha, "error": type(exc).__name__,
             "message": str(exc)}
@@ -205,7 +212,7 @@ def _first_task(path: str, spec: dict) -> dict:
         from aekit.hits import detect as _detect
 
         cat = _detect(stream, spec["threshold"], threads=1, **spec["options"])
-        return {"kind": "hits", "frame": pd.DataFrame(cat), "attrs": dict(cat.attrs), **info}
+        return {"kind": "hits", "frame": _plain(cat), "attrs": dict(cat.attrs), **info}
     except Exception as exc:  # noqa: BLE001 - recorded in the errors table, batch goes on
         return _error(path, exc, sha)
 
@@ -312,13 +319,29 @@ def _options(threshold, hdt, pdt, hlt, max_duration, hlt_origin, energy_scale, e
 
 
 def _write_part(part: Path, frame: pd.DataFrame, attrs: dict, batch_meta: dict) -> int:
+    """Write one input's part: what ``Catalogue.to_parquet`` writes, plus the ``batch`` attrs.
+
+    Written through pyarrow directly, because every column access of a Catalogue deep-copies
+    its attrs (pandas), which cost more than the detection of a small file.
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    frame = frame.copy()
+    frame["file"] = pd.array([batch_meta["file"]] * len(frame), dtype="string")
     cat = make_catalogue(frame, source=attrs.get("source") or "detected",
                          units=attrs.get("units"), settings=attrs.get("settings"),
                          files=attrs.get("files"))
-    cat["file"] = pd.array([batch_meta["file"]] * len(cat), dtype="string")
     cat.attrs["batch"] = batch_meta
-    cat.to_parquet(part)
-    return len(cat)
+    meta_json = cat._meta_json()
+    plain = pd.DataFrame(cat)
+    plain.attrs = {}
+    table = pa.Table.from_pandas(plain, preserve_index=False)
+    table = table.replace_schema_metadata({**(table.schema.metadata or {}),
+                                           b"aekit": meta_json.encode()})
+    with atomic_write(part) as tmp:
+        pq.write_table(table, tmp)
+    return len(plain)
 
 
 def _write_errors(path: Path, rows: list[dict]) -> pd.DataFrame:
@@ -330,18 +353,24 @@ def _write_errors(path: Path, rows: list[dict]) -> pd.DataFrame:
 
 
 def _write_catalogue(path: Path, parts: list[Path], settings: dict) -> int:
-    frames, units, files = [], None, []
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    tables, units, files = [], None, []
     mixed: dict[str, dict] = {}
-    for p in parts:
-        c = read_catalogue(p)
-        frames.append(pd.DataFrame(c))
-        files.append(c.attrs["batch"]["file"])
+    for p in parts:              # plain Arrow tables: no pandas attrs copied per operation
+        t = pq.read_table(p)
+        meta = json.loads((t.schema.metadata or {})[b"aekit"])
+        f = meta["extra_attrs"]["batch"]["file"]
+        files.append(f)
+        u = meta.get("units") or {}
         if units is None:
-            units = dict(c.units)
-        elif c.units != units:
-            mixed[c.attrs["batch"]["file"]] = dict(c.units)
-    if frames:
-        df = pd.concat(frames, ignore_index=True)
+            units = u
+        elif u != units:
+            mixed[f] = u
+        tables.append(t.replace_schema_metadata(None))
+    if tables:
+        df = pa.concat_tables(tables, promote_options="default").to_pandas()
     else:
         from aekit.hits.detector import _concat
 
@@ -533,7 +562,7 @@ db_reference, mask_nonfinite, spectra, centroid
                         meta = {k: info[k] for k in ("file", "sha256", "format", "size",
                                                      "samples")}
                         meta["pieces"] = len(rec["got"])
-                        n_hits += _write_part(part_of[f], pd.DataFrame(cat), dict(cat.attrs),
+                        n_hits += _write_part(part_of[f], _plain(cat), dict(cat.attrs),
                                               {**meta, "key": key, "settings": settings})
                         written[f] = part_of[f]
                         n_det += 1
