@@ -280,3 +280,12 @@ def test_batch_cli(tmp_path, capsys):
     assert len(pd.read_parquet(tmp_path / "hits" / "errors.parquet")) == 1
     assert main([*args[:-2], "--scheduler", "nonsense://nowhere", "--quiet"]) == 2
     assert "scheduler" in capsys.readouterr().err
+
+
+def test_output_folder_is_never_an_input(tmp_path):
+    part = tmp_path / "in" / "hits" / "parts" / "old.parquet"
+    part.parent.mkdir(parents=True)
+    part.write_bytes(b"PAR1")
+    with pytest.raises(ParameterError, match="only the output"):
+        batch_detect(str(tmp_path / "in" / "**"), THR, output=tmp_path / "in" / "hits",
+                     hdt="100us")

@@ -212,7 +212,12 @@ def _first_task(path: str, spec: dict) -> dict:
         from aekit.hits import detect as _detect
 
         cat = _detect(stream, spec["threshold"], threads=1, **spec["options"])
-        return {"kind": "hits", "frame": _plain(cat), "attrs": dict(cat.attrs), **info}
+        # the worker writes the part (atomically, under the input's own name): the client only
+        # collects a few numbers, so it does not become the bottleneck of a batch
+        n = _write_part(Path(spec["parts_dir"]) / _part_name(Path(path)), _plain(cat),
+                        dict(cat.attrs), {**info, "key": spec["key"],
+                                          "settings": spec["settings"]})
+        return {"kind": "hits", "n_hits": n, **info}
     except Exception as exc:  # noqa: BLE001 - recorded in the errors table, batch goes on
         return _error(path, exc, sha)
 
@@ -471,8 +476,14 @@ db_reference, mask_nonfinite, spectra, centroid
         raise ParameterError("split_samples", split_samples, "must be a positive sample count")
     hints = {k: v for k, v in (("sampling_rate", sampling_rate), ("units", units))
              if v is not None}
-    files = [os.fspath(p) for p in resolve_inputs(paths_or_glob)]
     out = Path(output)
+    inside = out.resolve()
+    # never read our own output as input (``campaign/ -o campaign/hits`` with a recursive glob)
+    files = [os.fspath(p) for p in resolve_inputs(paths_or_glob)
+             if inside != p and inside not in p.parents]
+    if not files:
+        raise ParameterError("inputs", os.fspath(paths_or_glob) if isinstance(
+            paths_or_glob, (str, os.PathLike)) else "list", "holds only the output folder")
     if out.exists() and not out.is_dir():
         raise ParameterError("output", os.fspath(out), "must be a folder (or not exist yet)")
     parts_dir = out / "parts"
@@ -481,7 +492,8 @@ db_reference, mask_nonfinite, spectra, centroid
                 "layout": _FORMAT_VERSION}
     key = settings_key(settings)
     spec = {"threshold": threshold, "options": options, "hints": hints,
-            "split": int(split_samples)}
+            "split": int(split_samples), "parts_dir": os.fspath(parts_dir.resolve()),
+            "key": key, "settings": settings}
     part_of = {f: parts_dir / _part_name(Path(f)) for f in files}
 
     errors: list[dict] = []
@@ -529,10 +541,8 @@ db_reference, mask_nonfinite, spectra, centroid
                             g.cancel()
                         raise FormatError(f, f"{res['error']}: {res['message']} (--strict: "
                                              "batch stopped)")
-                elif kind == "hits":
-                    meta = {k: res[k] for k in ("file", "sha256", "format", "size", "samples")}
-                    n_hits += _write_part(part_of[f], res["frame"], res["attrs"],
-                                          {**meta, "key": key, "settings": settings})
+                elif kind == "hits":                      # the worker wrote the part
+                    n_hits += res["n_hits"]
                     written[f] = part_of[f]
                     n_det += 1
                     n_samples += res["samples"]
