@@ -4,9 +4,10 @@ Two cases, each against a serial loop in this process measured in the same run:
 
 * ``detect``: ``--files`` generated recordings of mixed formats (NumPy .npy, 2-channel float32
   WAV, Vallen tradb written by vallenae, cycling), ``--samples`` samples per channel at 2 MHz
-  with AE bursts in noise; serial ``aekit.detect(aekit.read(f))`` file after file against
-  ``aekit.batch.detect`` with 1 and 2 worker processes (files/s, samples/s). The hit counts of
-  all variants must agree.
+  with AE bursts in noise; serial ``aekit.detect(aekit.read(f))`` file after file (and the same
+  loop writing each catalogue to Parquet, as the batch does) against ``aekit.batch.detect``
+  with 1 and 2 worker processes (files/s, samples/s). The hit counts of all variants must
+  agree.
 * ``sweep``: ``--runs`` small DEM runs (``--discs`` discs, ``--steps`` steps, seeds 1..runs)
   run one after the other in this process against ``dem.sweep`` with 1 and 2 workers (runs/s);
   the UCS of every run must agree.
@@ -56,10 +57,17 @@ def _cluster(n: int):
     return lc, cl, time.perf_counter() - t0
 
 
-def serial_detect(files) -> int:
+def serial_detect(files, out: Path | None = None) -> int:
+    """The loop a user would write; with ``out``, each file's catalogue is also written."""
     import aekit
 
-    return sum(len(aekit.detect(aekit.read(f, **HINTS), THR, threads=1, **OPTS)) for f in files)
+    n = 0
+    for i, f in enumerate(files):
+        cat = aekit.detect(aekit.read(f, **HINTS), THR, threads=1, **OPTS)
+        if out is not None:
+            cat.write(out / f"{i:05d}.parquet")
+        n += len(cat)
+    return n
 
 
 def batch_detect(files, out: Path, cl) -> int:
@@ -79,12 +87,17 @@ def case_detect(args, clusters, tmp: Path) -> dict:
     serial_detect(files[:3])                                    # JIT, imports
     for n, (_, cl, _) in clusters.items():
         batch_detect(files[:2 * n], tmp / f"warm{n}", cl)       # numba caches in each worker
-    times: dict[str, list[float]] = {"serial": [], **{f"{n} workers": [] for n in clusters}}
+    times: dict[str, list[float]] = {"serial": [], "serial + write": [],
+                                     **{f"{n} workers": [] for n in clusters}}
     hits: dict[str, int] = {}
     for r in range(args.repeats):
         t0 = time.perf_counter()
         hits["serial"] = serial_detect(files)
         times["serial"].append(time.perf_counter() - t0)
+        (tmp / f"serial-{r}").mkdir()
+        t0 = time.perf_counter()
+        hits["serial + write"] = serial_detect(files, tmp / f"serial-{r}")
+        times["serial + write"].append(time.perf_counter() - t0)
         for n, (_, cl, _) in clusters.items():
             t0 = time.perf_counter()
             hits[f"{n} workers"] = batch_detect(files, tmp / f"out{n}-{r}", cl)
@@ -176,13 +189,13 @@ def main(argv=None) -> int:
         d = out["detect"]
         print(f"detect: {d['files']} files, {d['samples']:.3g} samples, {d['hits']} hits")
         for r in d["rows"]:
-            print(f"  {r['variant']:>10}: {r['median_s']:7.2f} s  {r['files_per_s']:7.1f} files/s"
+            print(f"  {r['variant']:>14}: {r['median_s']:7.2f} s  {r['files_per_s']:7.1f} files/s"
                   f"  {r['samples_per_s'] / 1e6:7.1f} Msamples/s  x{r['speedup']:.2f}")
     if "sweep" in out:
         s = out["sweep"]
         print(f"sweep: {s['runs']} runs of {s['discs']} discs, {s['steps']} steps")
         for r in s["rows"]:
-            print(f"  {r['variant']:>10}: {r['median_s']:7.2f} s  {r['runs_per_s']:6.2f} runs/s"
+            print(f"  {r['variant']:>14}: {r['median_s']:7.2f} s  {r['runs_per_s']:6.2f} runs/s"
                   f"  x{r['speedup']:.2f}")
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1, default=str))

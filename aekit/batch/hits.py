@@ -324,29 +324,31 @@ def _options(threshold, hdt, pdt, hlt, max_duration, hlt_origin, energy_scale, e
 
 
 def _write_part(part: Path, frame: pd.DataFrame, attrs: dict, batch_meta: dict) -> int:
-    """Write one input's part: what ``Catalogue.to_parquet`` writes, plus the ``batch`` attrs.
+    """Write one input's part: what ``Catalogue.write`` writes, plus the ``batch`` attrs.
 
-    Written through pyarrow directly, because every column access of a Catalogue deep-copies
-    its attrs (pandas), which cost more than the detection of a small file.
+    ``frame`` comes from :func:`aekit.detect` (standard columns and dtypes already), so it is
+    written through pyarrow directly with the metadata that :func:`aekit.read_catalogue`
+    reads: building a Catalogue again cost more CPU than detecting a small file (casts, and
+    pandas deep-copies the attrs on every column access).
     """
     import pyarrow as pa
     import pyarrow.parquet as pq
 
+    from aekit.catalogue import _jsonable
+
     frame = frame.copy()
+    frame.attrs = {}
     frame["file"] = pd.array([batch_meta["file"]] * len(frame), dtype="string")
-    cat = make_catalogue(frame, source=attrs.get("source") or "detected",
-                         units=attrs.get("units"), settings=attrs.get("settings"),
-                         files=attrs.get("files"))
-    cat.attrs["batch"] = batch_meta
-    meta_json = cat._meta_json()
-    plain = pd.DataFrame(cat)
-    plain.attrs = {}
-    table = pa.Table.from_pandas(plain, preserve_index=False)
+    meta = {"source": attrs.get("source") or "detected", "units": attrs.get("units") or {},
+            "settings": attrs.get("settings") or {}, "files": attrs.get("files") or [],
+            "extra_attrs": {"batch": batch_meta},
+            "dtypes": {str(c): str(t) for c, t in frame.dtypes.items()}}
+    table = pa.Table.from_pandas(frame, preserve_index=False)
     table = table.replace_schema_metadata({**(table.schema.metadata or {}),
-                                           b"aekit": meta_json.encode()})
+                                           b"aekit": json.dumps(_jsonable(meta)).encode()})
     with atomic_write(part) as tmp:
         pq.write_table(table, tmp)
-    return len(plain)
+    return len(frame)
 
 
 def _write_errors(path: Path, rows: list[dict]) -> pd.DataFrame:
@@ -411,7 +413,8 @@ def detect(paths_or_glob: str | os.PathLike | Sequence[str | os.PathLike],
     ----------
     paths_or_glob : path, glob pattern or list of them
         Input files: a folder (its files), ``"rec/*.tradb"``, files (see :func:`resolve_inputs`).
-        The workers must see the same paths (same machine or a shared file system).
+        The workers must see the same paths and ``output`` (same machine or a shared file
+        system): they read the inputs and write the parts.
     threshold, hdt, pdt, hlt, max_duration, hlt_origin, energy_scale, energy_unit, \
 db_reference, mask_nonfinite, spectra, centroid
         As in :func:`aekit.detect` (waveforms are not kept: Parquet cannot hold them).
