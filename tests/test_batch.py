@@ -289,3 +289,21 @@ def test_output_folder_is_never_an_input(tmp_path):
     with pytest.raises(ParameterError, match="only the output"):
         batch_detect(str(tmp_path / "in" / "**"), THR, output=tmp_path / "in" / "hits",
                      hdt="100us")
+
+
+def test_real_recordings(client, shared_data, monkeypatch, tmp_path):
+    """A Vallen tradb and an AEwin DTA (its waveforms) of the built-in datasets, like the loop."""
+    from aekit import datasets
+    from aekit.io import read_dta
+
+    monkeypatch.setenv("AEKIT_DATA", str(shared_data))        # the local mirror
+    tra = datasets.fetch("vallen-steel-plate") / "sample.tradb"
+    dta = next(datasets.fetch("mistras-dta").glob("*.DTA"))
+    res = batch_detect([tra, dta], "30dB", output=tmp_path / "hits", client=client,
+                       progress=False, hdt="800us", pdt="200us")
+    assert res.n_failed == 0
+    want = {tra: aekit.detect(aekit.read(tra), "30dB", hdt="800us", pdt="200us"),
+            dta: aekit.detect(read_dta(dta).waveforms, "30dB", hdt="800us", pdt="200us")}
+    assert len(want[tra]) > 0 and len(want[dta]) > 0     # the DTA peaks at 44 dB(AE)
+    for f, w in want.items():
+        assert_same_hits(aekit.read_catalogue(res.parts[os.fspath(f.resolve())]), w)
