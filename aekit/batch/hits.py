@@ -505,16 +505,16 @@ db_reference, mask_nonfinite, spectra, centroid
     n_det = n_skip = n_hits = n_samples = 0
     bar = Progress(len(files), "batch detect", enabled=progress)
     todo = []
-    for f in files:  # current parts are checked here, so a batch with nothing to do starts no
-        meta = _part_meta(part_of[f]) if resume else None        # cluster
-        if meta and meta.get("key") == key and meta.get("size") == os.path.getsize(f) and \
-                meta.get("sha256") == sha256_file(f):
-            written[f] = part_of[f]
-            n_skip += 1
-            bar.done(skipped=True)
-        else:
-            todo.append(f)
     try:
+        for f in files:  # current parts are checked here, so a batch with nothing to do starts no
+            meta = _part_meta(part_of[f]) if resume else None        # cluster
+            if meta and meta.get("key") == key and meta.get("size") == os.path.getsize(f) and \
+                    meta.get("sha256") == sha256_file(f):
+                written[f] = part_of[f]
+                n_skip += 1
+                bar.done(skipped=True)
+            else:
+                todo.append(f)
         with contextlib.ExitStack() as stack:
             cl = stack.enter_context(cluster(client, workers=workers, scheduler=scheduler,
                                              n_tasks=len(todo), quiet=not progress)) \
