@@ -27,6 +27,7 @@ from dem.runfolder import RunFolder, run_to_folder
 from dem.stepper import Simulation
 from dem.scene import (JointSet, Loading, Material, Recording, Scene, Sensor, Sensors, Specimen,
                        TimeStep)
+from dem.sweep import sweep  # noqa: F401  (batch runs on dask; issue 16)
 
 __all__ = ["Scene", "Specimen", "Material", "JointSet", "Loading", "Sensor", "Sensors",
            "Recording", "TimeStep", "ParticleSet", "generate_specimen", "Simulation",

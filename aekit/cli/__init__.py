@@ -22,7 +22,8 @@ from aekit.errors import AEKitError
 from aekit.utils import check_writable
 
 # Order as shown in ``aekit --help``. A module that is missing (a partial install) is skipped.
-SUBCOMMANDS = ("demo", "info", "detect", "bvalue", "simulate", "compare", "locate")
+SUBCOMMANDS = ("demo", "info", "detect", "bvalue", "simulate", "compare", "locate", "batch",
+               "sweep")
 
 
 def build_parser() -> argparse.ArgumentParser:
