@@ -113,6 +113,7 @@ COLUMNS: dict[str, Column] = {
     "frequency_avg": Column("float64", "Hz", "counts / duration"),
     "frequency_peak": Column("float64", "Hz", "peak of the hit spectrum"),
     "frequency_centroid": Column("float64", "Hz", "centroid of the hit spectrum"),
+    "saturated": Column("bool", "-", "a sample of the hit reached full scale (clipped)"),
     "magnitude": Column("float64", "-", "magnitude used for b-values (A_dB/20, or Mw)"),
     "x": Column("float64", "m", "source position x"),
     "y": Column("float64", "m", "source position y"),

@@ -46,7 +46,7 @@ import numpy as np
 from aekit.errors import ParameterError
 from aekit.utils import atomic_write
 from dem import checkpoint as _ckpt
-from dem.manifest import Manifest, claim_folder, remove_stale_temps
+from dem.manifest import Manifest, claim_folder, read_manifest, remove_stale_temps
 from dem.properties import young_modulus
 from dem.result import RunResult
 from dem.stepper import Simulation
@@ -102,7 +102,12 @@ def _start(scene: Scene | None, out: Path, resume, threads, force: bool):
                                  "with force")
         meta = _ckpt.read_meta(rp)
         run_id = meta.get("run_id")
-        claim_folder(out, run_id, force)
+        # a checkpoint saved by Simulation.save into a folder with no manifest (no run id) is
+        # that folder's own run: resuming it there claims nothing from another run
+        own = run_id is None and read_manifest(out) is None and out.is_dir() \
+            and rp.resolve().parent == out.resolve()
+        if not own:
+            claim_folder(out, run_id, force)
         sim = Simulation.load(rp, threads=threads)
         if scene is not None and scene.to_dict() != sim.scene.to_dict():
             raise ParameterError("scene", scene.name or "given",

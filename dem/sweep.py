@@ -166,9 +166,8 @@ def run_one(scene, folder: str | os.PathLike) -> dict:
     """
     import dem
 
-    run_to_folder = getattr(dem, "run_to_folder", None)
-    if run_to_folder is None:  # dem/__init__ of this version does not export it
-        from dem.runfolder import run_to_folder
+    from dem import run_to_folder
+
     folder = Path(folder)
     ck = folder / "checkpoint.npz"
     t0 = time.perf_counter()
@@ -184,7 +183,9 @@ def run_one(scene, folder: str | os.PathLike) -> dict:
         rf = run_to_folder(None, folder, progress=False, threads=1, resume=resume,
                            max_steps=max_steps)
     else:
-        rf = run_to_folder(scene, folder, progress=False, threads=1)
+        # the folder is this run's own (named by the scene's hash): whatever a killed worker
+        # left there is replaced (force), where a user's run folder would be refused
+        rf = run_to_folder(scene, folder, progress=False, threads=1, force=True)
     hist = rf.result.history
     s = rf.summary
     peak_strain = float(hist["strain"].iloc[int(hist["stress"].to_numpy().argmax())]) \

@@ -21,6 +21,7 @@ SECTIONS = [
     ("b-value statistics", "aekit.stats", None),
     ("Comparison", "aekit.compare", ["compare", "Comparison", "read_curve", "ks_distance",
                                      "spearman_on_grid", "stage_masks", "onset", "last_drop"]),
+    ("Batch detection on dask", "aekit.batch", None),
     ("Source location", "aekit.locate", None),
     ("Source location: DEM sensors", "aekit.locate.pvbm", None),
     ("Errors", "aekit.errors", None),

@@ -260,6 +260,11 @@ def split_trace(trace, threshold: float | str, k: int, split: int, **options: An
     for i0 in range(a, b, step):
         parts.append(det._feed_cols(x[i0:min(i0 + step, b)]))
     parts.append(det._flush_cols())
+    parts = [p for p in parts if p is not None]  # a feed that finished no hit gives None
+    if not parts:
+        from aekit.hits import _kernels as K
+
+        parts = [det._columns(np.zeros((0, K.OI_SIZE), np.int64), np.zeros((0, K.OF_SIZE)), [])]
     cols = {c: np.concatenate([p[c] for p in parts]) for c in parts[0]}
     return cols, det.settings(), det._units(), det.channel
 
