@@ -21,6 +21,7 @@ Run by hand after stage 1 (under a minute per run folder):
 
     PYTHONPATH=$PWD .venv/bin/python benchmarks/locate_dem.py run_locate [run_locate_s04] \
         --out docs/images/location
+    PYTHONPATH=$PWD .venv/bin/python benchmarks/locate_dem.py --smoke   # both stages, tiny
 
 Writes ``location_errors.csv`` (the table), ``located_events.png`` (nine sensors, AIC, the
 paper's threshold ... see --figure-*), ``error_cdf.png``, and prints the Markdown table.
@@ -31,6 +32,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -98,11 +100,29 @@ def score(ev: pd.DataFrame, mtm: pd.DataFrame, cracks: pd.DataFrame, tol: float)
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("runs", nargs="+", help="run folders of locate_dem_run.py")
+    ap.add_argument("runs", nargs="*", help="run folders of locate_dem_run.py")
     ap.add_argument("--thresholds", type=float, nargs="+", default=[0.01, 0.02, 0.05])
     ap.add_argument("--out", default="docs/images/location")
+    ap.add_argument("--smoke", action="store_true",
+                    help="stage 1 at its smoke size (locate_dem_run.SMOKE) and this stage on it, "
+                         "all in a temporary folder: does the script still run? "
+                         "(tests/test_benchmarks_smoke.py)")
     args = ap.parse_args()
+    if args.smoke:
+        from locate_dem_run import SMOKE, write_run
 
+        with tempfile.TemporaryDirectory() as tmp:
+            write_run(Path(tmp) / "run", threads=1, progress=False, **SMOKE)
+            analyse([Path(tmp) / "run"], args.thresholds, Path(tmp) / "out")
+            print("wrote", ", ".join(sorted(p.name for p in (Path(tmp) / "out").iterdir())))
+    elif not args.runs:
+        ap.error("give at least one run folder of locate_dem_run.py (or --smoke)")
+    else:
+        analyse([Path(r) for r in args.runs], args.thresholds, Path(args.out))
+
+
+def analyse(runs: list[Path], thresholds: list[float], out: Path) -> None:
+    """Score every run folder in ``runs``; write the table and figures into ``out``, print."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -113,11 +133,10 @@ def main() -> None:
     from aekit.locate.pvbm import p_wave_speed
     from aekit.utils import atomic_write
 
-    out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     rows, curves = [], {}
     fig_done = False
-    for folder in map(Path, args.runs):
+    for folder in runs:
         meta, mag, mtm, cracks = load_run(folder)
         scene = dem.Scene.from_dict(meta["scene"])
         w, h = meta["width"], meta["height"]
@@ -133,7 +152,7 @@ def main() -> None:
                      "median_crack_mm": np.nan, "p90_crack_mm": np.nan, "outside": 0,
                      "good": len(mtm), "median_good_mm": np.median(d0),
                      "p90_good_mm": np.percentile(d0, 90)})
-        for thr in args.thresholds:
+        for thr in thresholds:
             hits = detect(mag, thr, hdt="20 samples", hlt="20 samples",
                           max_duration="40 samples", units="m/s", spectra=False, threads=1)
             aic_hits = pick_hits(hits, mag, "aic", pre=100, post=30) if len(hits) else hits
