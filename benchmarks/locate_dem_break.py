@@ -11,6 +11,7 @@ apparent speed is fitted from the known source and origin time (t0 = 0, the kick
 Run by hand (a few seconds per case):
 
     PYTHONPATH=$PWD .venv/bin/python benchmarks/locate_dem_break.py --out docs/images/location
+    PYTHONPATH=$PWD .venv/bin/python benchmarks/locate_dem_break.py --smoke   # tiny, temp folder
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import argparse
 import json
 import math
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -30,13 +32,13 @@ from _machine import machine  # noqa: E402
 W = H = 0.03
 
 
-def run(damping: float):
+def run(damping: float, n_particles: int = 900, steps: int = 800):
     import dem
     from aekit.locate.pvbm import location_sensors
 
-    spec = dem.Specimen(n_particles=900, width=W, height=H, seed=3)
+    spec = dem.Specimen(n_particles=n_particles, width=W, height=H, seed=3)
     scene = dem.Scene(specimen=spec, material=dem.Material(damping=damping),
-                      loading=dem.Loading(platens=False, max_steps=800),
+                      loading=dem.Loading(platens=False, max_steps=steps),
                       sensors=location_sensors(W, H), record=dem.Recording(history_every=100))
     ps = dem.generate_specimen(spec)
     bi, bj = ps.bonds[:, 0], ps.bonds[:, 1]
@@ -54,7 +56,20 @@ def run(damping: float):
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default="docs/images/location")
+    ap.add_argument("--smoke", action="store_true",
+                    help="every case at 300 discs and 300 steps, into a temporary folder: does "
+                         "the script still run? (tests/test_benchmarks_smoke.py)")
     args = ap.parse_args()
+    if args.smoke:
+        with tempfile.TemporaryDirectory() as tmp:
+            table(Path(tmp), n_particles=300, steps=300)
+            print("wrote", ", ".join(sorted(p.name for p in Path(tmp).iterdir())))
+    else:
+        table(Path(args.out))
+
+
+def table(out: Path, n_particles: int = 900, steps: int = 800) -> None:
+    """Run every damping and threshold; write ``prescribed_break.csv`` into ``out``; print."""
 
     from aekit.catalogue import make_catalogue
     from aekit.locate import Outline, SensorArray, locate, pick_threshold
@@ -63,7 +78,7 @@ def main() -> None:
 
     rows = []
     for damping in (0.0, 0.1, 0.7):
-        scene, res = run(damping)
+        scene, res = run(damping, n_particles, steps)
         src = res.cracks[["x", "y"]].to_numpy()[0]
         st = combine_components(res.sensors)
         arr = SensorArray.from_stream(st, outline=Outline.box((0, 0), (W, H)))
@@ -85,7 +100,6 @@ def main() -> None:
                          math.nan, "residual_us": float(ev.residual[0]) * 1e6 if len(ev) else
                          math.nan})
     df = pd.DataFrame(rows)
-    out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     with atomic_write(out / "prescribed_break.csv") as tmp:
         df.to_csv(tmp, index=False, float_format="%.4g")
