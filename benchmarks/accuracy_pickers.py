@@ -12,6 +12,7 @@ crossing at 5 sigma of the noise. Bias = median(pick - t0); spread = robust stan
 Run by hand (well under a minute):
 
     PYTHONPATH=$PWD .venv/bin/python benchmarks/accuracy_pickers.py --out docs/images/accuracy
+    PYTHONPATH=$PWD .venv/bin/python benchmarks/accuracy_pickers.py --smoke   # tiny, temp folder
 
 Writes ``pickers.csv`` and ``pickers.png`` there and prints a Markdown table.
 """
@@ -21,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -41,7 +43,21 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--trials", type=int, default=400)
     ap.add_argument("--out", default="docs/images/accuracy")
+    ap.add_argument("--smoke", action="store_true",
+                    help="every SNR and picker at 20 trials, into a temporary folder: does the "
+                         "script still run? (tests/test_benchmarks_smoke.py)")
     args = ap.parse_args()
+    if args.smoke:
+        args.trials = 20
+        with tempfile.TemporaryDirectory() as tmp:
+            table(args.trials, Path(tmp))
+            print("wrote", ", ".join(sorted(p.name for p in Path(tmp).iterdir())))
+    else:
+        table(args.trials, Path(args.out))
+
+
+def table(trials: int, out: Path) -> None:
+    """Run ``trials`` onsets per SNR through every picker; write the CSV and PNG into ``out``."""
 
     import matplotlib
     matplotlib.use("Agg")
@@ -50,7 +66,6 @@ def main() -> None:
     from aekit.locate import aic, pick_aic, pick_hinkley, pick_threshold
     from aekit.utils import atomic_write
 
-    out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(20261216)
     pickers = {
@@ -63,7 +78,7 @@ def main() -> None:
     for snr_db in (0, 6, 10, 20, 30, 40):
         snr = 10 ** (snr_db / 20)
         err = {k: [] for k in pickers}
-        for _ in range(args.trials):
+        for _ in range(trials):
             t0 = 400.0 + rng.random()
             x = burst(rng, 1000, t0, snr)
             for k, f in pickers.items():
@@ -90,7 +105,7 @@ def main() -> None:
     axes[0].set(xlabel="SNR (dB, amplitude)", ylabel="bias: median(pick - onset) (samples)")
     axes[1].set(xlabel="SNR (dB, amplitude)", ylabel="spread: IQR / 1.349 (samples)")
     axes[0].legend(fontsize=8)
-    fig.suptitle(f"pickers on synthetic onsets, {args.trials} trials per SNR", fontsize=10)
+    fig.suptitle(f"pickers on synthetic onsets, {trials} trials per SNR", fontsize=10)
     with atomic_write(out / "pickers.png") as tmp:
         fig.savefig(tmp, format="png", dpi=110)
     print(json.dumps(machine()))
@@ -100,7 +115,7 @@ def main() -> None:
         if r["n"] == 0:
             print(f"| {r['picker']} | {r['snr_db']} | no pick | | |")
             continue
-        picked = "" if r["n"] == args.trials else f" ({r['n']}/{args.trials} picked)"
+        picked = "" if r["n"] == trials else f" ({r['n']}/{trials} picked)"
         print(f"| {r['picker']} | {r['snr_db']} | {r['bias']:+.2f}{picked} | {r['spread']:.2f} | "
               f"{r['p95_abs']:.2f} |")
 
