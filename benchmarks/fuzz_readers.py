@@ -6,6 +6,7 @@ Usage (from the project root)::
     python benchmarks/fuzz_readers.py --seed 13 --only 4711 --keep /tmp/f   # reproduce one case
     python benchmarks/fuzz_readers.py --cases 10000 --shard 0 2 &  # half of it, and the
     python benchmarks/fuzz_readers.py --cases 10000 --shard 1 2    # other half
+    python benchmarks/fuzz_readers.py --smoke     # 20 cases into a temporary folder
 
 Each case runs in a worker process under a supervisor (``tests/fuzz/harness.py``): only
 ``AEKitError`` may escape a reader, no case may take over 10 s or 1 GB, no process may die. The
@@ -22,6 +23,7 @@ import json
 import os
 import platform
 import sys
+import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -41,7 +43,24 @@ def main(argv=None) -> int:
                          "processes; the shards' counts add up to the campaign's)")
     ap.add_argument("--keep", metavar="DIR", help="keep seeds and failing case files here")
     ap.add_argument("--json", metavar="FILE", help="write the report as JSON")
+    ap.add_argument("--smoke", action="store_true",
+                    help="20 cases (shard 0 of 2 of a 40-case campaign), --keep and --json into "
+                         "a temporary folder: does the script still run? "
+                         "(tests/test_benchmarks_smoke.py)")
     args = ap.parse_args(argv)
+    if args.smoke:
+        with tempfile.TemporaryDirectory() as tmp:
+            args.cases, args.shard, args.only = 40, [0, 2], None
+            args.keep, args.json = str(Path(tmp) / "keep"), str(Path(tmp) / "report.json")
+            rc = run(args)
+            rep = json.loads(Path(args.json).read_text())
+            print(f"smoke: {sum(rep['outcomes'].values())} cases reported in {args.json}")
+        return rc
+    return run(args)
+
+
+def run(args: argparse.Namespace) -> int:
+    """The campaign that ``args`` (main's options) describe; prints the report, 1 if any failed."""
     if args.keep:
         Path(args.keep).mkdir(parents=True, exist_ok=True)
     only = args.only
