@@ -41,6 +41,8 @@ def _check_bench_detect(res: dict, stdout: str) -> None:
 
 #: script -> check of its ``--json`` output (written into the test's temporary folder).
 CHECKS = {"bench_detect.py": _check_bench_detect}
+# scripts whose smoke mode another test runs with checks of its own (not run twice)
+ELSEWHERE = {"bench_batch.py": "tests/test_batch_bench.py"}
 
 
 def _project_files() -> set[Path]:
@@ -54,7 +56,7 @@ def test_every_benchmark_script_is_listed():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("script", SCRIPTS)
+@pytest.mark.parametrize("script", [s for s in SCRIPTS if s not in ELSEWHERE])
 def test_benchmark_smoke(script, tmp_path):
     for mod in REQUIRES.get(script, ()):
         pytest.importorskip(mod)
