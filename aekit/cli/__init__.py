@@ -67,12 +67,21 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _output_is_folder(parser: argparse.ArgumentParser, command: str) -> bool:
     """Whether the subcommand's ``-o/--output`` names a folder (its help or metavar says so)."""
+    def find(p: argparse.ArgumentParser) -> bool | None:
+        for a in p._actions:
+            if a.dest == "output":
+                text = f"{a.metavar or ''} {a.help or ''}".lower()
+                return "folder" in text or "directory" in text
+            if isinstance(a, argparse._SubParsersAction):  # e.g. ``aekit batch detect``
+                for sub in a.choices.values():
+                    found = find(sub)
+                    if found is not None:
+                        return found
+        return None
+
     for action in parser._actions:
         if isinstance(action, argparse._SubParsersAction) and command in action.choices:
-            for a in action.choices[command]._actions:
-                if a.dest == "output":
-                    text = f"{a.metavar or ''} {a.help or ''}".lower()
-                    return "folder" in text or "directory" in text
+            return bool(find(action.choices[command]))
     return False
 
 
