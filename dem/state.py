@@ -31,7 +31,7 @@ from dem.packing import ParticleSet
 from dem.scene import Scene
 
 __all__ = ["State", "build_state", "rebuild", "refresh_topology", "critical_timestep",
-           "laws_from_scene"]
+           "laws_from_scene", "spatial_order", "reorder_particles"]
 
 
 class State:
@@ -95,6 +95,42 @@ def laws_from_scene(scene: Scene) -> Laws:
     return Laws(mat, jp)
 
 
+def spatial_order(x: np.ndarray, y: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """The order a run keeps its particles in: row bands of height ``4 r_max``, by x in a band.
+
+    A band is ``floor(y / (4 r_max))`` and particles are sorted by (band, x), the order that
+    :func:`dem.packing.generate_specimen` writes (so its specimens come back unchanged). In this
+    order the two ends of every contact are at most about two bands apart in index, so the
+    pair loop and the per-particle gather of the step kernel read particle rows that are
+    already in cache, whatever order the user's file had (docs/performance.md, "DEM speed that
+    holds everywhere"). Ties (same band and x) keep their input order.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> spatial_order(np.array([3.0, 1.0, 2.0, 0.0]), np.array([0.0, 0.0, 9.0, 9.0]),
+    ...               np.ones(4)).tolist()
+    [1, 0, 3, 2]
+    """
+    x = np.asarray(x, np.float64)
+    y = np.asarray(y, np.float64)
+    band = np.floor(y / (4.0 * float(np.max(r)))).astype(np.int64)
+    return np.lexsort((x, band)).astype(np.int64)
+
+
+def reorder_particles(particles: ParticleSet) -> tuple[ParticleSet, np.ndarray]:
+    """The same discs and bonds in :func:`spatial_order`; returns them and ``order``.
+
+    ``order[p]`` is the input index of the run's particle ``p`` (bond ends renumbered to match).
+    """
+    order = spatial_order(particles.x, particles.y, particles.r)
+    inv = np.empty_like(order)
+    inv[order] = np.arange(order.size, dtype=np.int64)
+    out = ParticleSet(particles.x[order], particles.y[order], particles.r[order],
+                      inv[particles.bonds], dict(particles.info))
+    return out, order
+
+
 def _max_cells(n: int) -> int:
     return int(4 * math.sqrt(n)) + 8
 
@@ -127,7 +163,8 @@ def _assign_joints(scene: Scene, ps: np.ndarray, jp: np.ndarray, pi, pj, bonded,
         done |= cross
 
 
-def build_state(scene: Scene, particles: ParticleSet, skin: float | None = None) -> State:
+def build_state(scene: Scene, particles: ParticleSet, skin: float | None = None,
+                reorder: bool = False) -> State:
     """Particles, pair list (bonds + candidates within the skin), joints, platens, blocks.
 
     Parameters
@@ -136,7 +173,15 @@ def build_state(scene: Scene, particles: ParticleSet, skin: float | None = None)
     particles : ParticleSet
     skin : float, optional
         Verlet skin (m); default ``0.1 * r_min``.
+    reorder : bool
+        Keep the particles in :func:`spatial_order` (``particles.order`` of the state maps the
+        run's indices back to the input's); otherwise in the input order.
     """
+    order = np.arange(particles.n, dtype=np.int64)
+    if reorder:
+        sorted_particles, o = reorder_particles(particles)
+        if not np.array_equal(o, order):
+            particles, order = sorted_particles, o
     n = particles.n
     m = scene.material
     t = scene.specimen.thickness
@@ -168,7 +213,7 @@ def build_state(scene: Scene, particles: ParticleSet, skin: float | None = None)
     wst[K.WH0] = wst[K.WYT] - wst[K.WYB]
     wst[K.WWIDTH] = scene.specimen.width
     rs[K.RPEAK] = 0.0
-    state = State(Particles(ps, pc, ps[:, 0:2].copy()),
+    state = State(Particles(ps, pc, ps[:, 0:2].copy(), order),
                   Contacts(keys, pi, pj, kind, jset, bonded, cs, None, None, None, None),
                   Walls(wst, None, None, None), None, laws, Clock(rs, ris), skin,
                   int(bonded.sum()))

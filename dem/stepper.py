@@ -75,6 +75,9 @@ class Simulation:
 
     #: scenes with fewer particles than this run the kernel on one numba thread
     parallel_min_particles = 4000
+    #: specimens with at least this many particles are kept in :func:`dem.state.spatial_order`
+    #: (smaller ones fit in cache in any order and keep the user's numbering in the state)
+    sort_min_particles = 2000
 
     def __init__(self, scene: Scene, particles: ParticleSet | None = None,
                  skin: float | None = None, threads: int | None = None, _restore: bool = False):
@@ -92,7 +95,8 @@ class Simulation:
         if particles is None:
             particles = generate_specimen(scene.specimen)
         self.particles_info = dict(particles.info)
-        self.state = _state.build_state(scene, particles, skin)
+        self.state = _state.build_state(scene, particles, skin,
+                                        reorder=particles.n >= self.sort_min_particles)
         self.dt_crit = _state.critical_timestep(self.state, scene)
         ts = scene.timestep
         if ts.dt is None:
@@ -157,8 +161,49 @@ class Simulation:
         return self.state.n
 
     @property
+    def order(self) -> np.ndarray:
+        """The input (user's) index of each of the run's particles, (n,) int64.
+
+        The state (and the views :attr:`positions`, :attr:`velocities`, :attr:`spins`) holds
+        the particles in the run's order; ``order[p]`` is the input index of particle ``p``
+        (the identity unless the specimen was reordered, see :attr:`sort_min_particles`).
+        :meth:`result`, the run folder and :meth:`contact_forces` report particles in the
+        input order.
+        """
+        return self.state.particles.order
+
+    def _reordered(self) -> bool:
+        o = self.state.particles.order
+        return bool(o.size) and not bool((o == np.arange(o.size)).all())
+
+    def to_input_order(self, a: np.ndarray, axis: int = 0) -> np.ndarray:
+        """A per-particle array of the run (particles along ``axis``) in the input order."""
+        a = np.asarray(a)
+        out = np.empty_like(a)
+        idx = [slice(None)] * a.ndim
+        idx[axis] = self.state.particles.order
+        out[tuple(idx)] = a
+        return out
+
+    def _result_to_input_order(self, fields: dict) -> None:
+        o = self.state.particles.order
+        cr = fields.get("cracks")
+        if cr is not None and len(cr):
+            cr["i"] = o[cr["i"].to_numpy()]
+            cr["j"] = o[cr["j"].to_numpy()]
+        st = fields.get("sensors")
+        if st is not None:
+            for tr in st:
+                parts = tr.stats.get("particles") if hasattr(tr.stats, "get") else None
+                if parts is not None:
+                    tr.stats["particles"] = [int(o[v]) for v in parts]
+        sn = fields.get("snapshots")
+        if sn is not None and "state" in sn:
+            sn["state"] = self.to_input_order(np.asarray(sn["state"]), axis=1)
+
+    @property
     def positions(self) -> np.ndarray:
-        """Centres (n, 2), a view (m)."""
+        """Centres (n, 2), a view (m), in the run's order (:attr:`order`)."""
         return self.state.particles.ps[:, 0:2]
 
     @property
@@ -197,9 +242,10 @@ class Simulation:
         return _state.critical_timestep(self.state, self.scene)
 
     def contact_forces(self) -> np.ndarray:
-        """Net contact force (x, y) and moment on every particle from the last step (n, 3)."""
+        """Net contact force (x, y) and moment on every particle from the last step (n, 3),
+        rows in the input order (:attr:`order`)."""
         from dem.measure import contact_forces
-        return contact_forces(self.state)
+        return self.to_input_order(contact_forces(self.state))
 
     def energy(self) -> dict[str, float]:
         """Kinetic and elastic energy (J per metre of thickness) at the last force evaluation.
@@ -331,6 +377,8 @@ class Simulation:
                     fields[k] = v
                 else:
                     records[k] = v
+        if self._reordered():
+            self._result_to_input_order(fields)
         info = {"n_particles": self.n, "n_bonds": self.n_bonds0, "dt": self.dt,
                 "dt_crit": self.dt_crit, "skin": self.skin, "particles": self.particles_info,
                 "vs": self.vs}

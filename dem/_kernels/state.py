@@ -14,8 +14,10 @@ from __future__ import annotations
 from collections import namedtuple
 
 #: ``ps`` (n, 6): x, y, vx, vy, spin, angle; ``pc`` (n, 5): radius, mass, inertia, 1/mass,
-#: 1/inertia; ``xref`` (n, 2): positions at the last neighbour-list build (the skin test)
-Particles = namedtuple("Particles", ["ps", "pc", "xref"])
+#: 1/inertia; ``xref`` (n, 2): positions at the last neighbour-list build (the skin test);
+#: ``order`` (n,) int64: the user's index of each particle (the run keeps its particles in a
+#: spatial order, :func:`dem.state.spatial_order`; outputs are mapped back through ``order``)
+Particles = namedtuple("Particles", ["ps", "pc", "xref", "order"])
 
 #: one row per candidate pair k = (pi[k], pj[k]), i < j, sorted by ``keys = i * n + j``; ``cs``
 #: the spring state (see contacts.py), ``pf`` the forces of the last step, ``broke`` the
