@@ -26,11 +26,13 @@ array([-1.,  1.])
 from __future__ import annotations
 
 import math
+import os
+import time as _time
 from pathlib import Path
 
 import numpy as np
 
-from aekit._numba import get_threads, set_threads
+from aekit._numba import get_threads, max_threads, set_threads
 from aekit.errors import ParameterError, SimulationError
 from dem import recorders as _recorders
 from dem import state as _state
@@ -40,7 +42,7 @@ from dem.packing import ParticleSet, generate_specimen
 from dem.result import RunResult
 from dem.scene import Scene
 
-__all__ = ["Simulation"]
+__all__ = ["Simulation", "AutoThreads"]
 
 # old attribute names of the state arrays (tests and scripts read sim.ps, sim.pf, ...)
 _GROUP_OF = {"ps": "particles", "pc": "particles", "xref": "particles",
@@ -49,6 +51,98 @@ _GROUP_OF = {"ps": "particles", "pc": "particles", "xref": "particles",
              **{f: "walls" for f in ("wst", "wflag", "wlist", "wf")},
              **{f: "blocks" for f in ("pblk", "bbrk", "qblk", "qmax", "qbad")},
              "mat": "laws", "jp": "laws", "rs": "clock", "ris": "clock"}
+
+
+class AutoThreads:
+    """The ``threads="auto"`` rule: run each kernel call on whichever of 1 and ``nmax`` threads
+    was faster per step when last timed.
+
+    * Start: one thread if the machine is busy (1-minute load average ``>= cores - 0.5``),
+      else ``nmax``; the other count is timed on the next call.
+    * Every call's wall time per step updates the figure of the count it ran on (calls of fewer
+      than ``min_steps`` steps, cut short by a rebuild, are not timed).
+    * The slower count is timed again (a probe, one call) once the run has spent ``probe_gap``
+      times that probe's last duration, and at least ``min_gap_s`` seconds, on the faster one;
+      so a load that comes or goes is followed within seconds while a probe on a busy machine
+      costs at most a few per cent of the run.
+    * Kernel calls are capped at ``call_steps`` steps (a probe at ``probe_steps``) so the choice
+      can follow the load; where a call ends changes no result.
+
+    Results are bit-identical for every thread count (tests/test_dem_run.py), so switching
+    during a run changes nothing but the speed. Measured in docs/performance.md ("DEM speed
+    that holds everywhere").
+
+    Examples
+    --------
+    >>> a = AutoThreads(2, busy=False, clock=iter([0.0, 1.0, 99.0]).__next__)
+    >>> a.choose()                       # idle machine: all threads first
+    2
+    >>> a.record(2, 2.0, 500); a.choose()     # then the other count is timed once
+    1
+    >>> a.record(1, 1.0, 500); a.choose(), a.choose()   # one thread was faster: keep it
+    (1, 1)
+    >>> a.choose()                      # much later: probe two threads again
+    2
+    """
+
+    min_steps = 50
+    probe_gap = 20.0
+    min_gap_s = 2.0
+    call_steps = 200
+    probe_steps = 100
+
+    def __init__(self, nmax: int, busy: bool | None = None, clock=_time.perf_counter):
+        self.cands = (1,) if nmax <= 1 else (1, int(nmax))
+        if busy is None:
+            cores = os.cpu_count() or 1
+            busy = os.getloadavg()[0] >= cores - 0.5 if hasattr(os, "getloadavg") else False
+        self.cost: dict[int, float] = {}
+        self.probe_s: dict[int, float] = {}
+        self.first = 1 if busy else self.cands[-1]
+        self.clock = clock
+        self.t_probe: float | None = None
+        self._probing: int | None = None
+
+    @property
+    def probing(self) -> bool:
+        """Whether the count last chosen is a probe of the slower one."""
+        return self._probing is not None
+
+    def steps_cap(self) -> int:
+        """Most steps for the call whose count :meth:`choose` just gave."""
+        return self.probe_steps if self.probing else self.call_steps
+
+    def choose(self) -> int:
+        """Thread count for the next kernel call."""
+        if len(self.cands) == 1:
+            return 1
+        if not self.cost:
+            return self.first
+        missing = [c for c in self.cands if c not in self.cost]
+        if missing:
+            self._probing = missing[0]
+            return missing[0]
+        best = min(self.cands, key=lambda c: self.cost[c])
+        other = self.cands[0] if best != self.cands[0] else self.cands[1]
+        now = self.clock()
+        if self.t_probe is None:
+            self.t_probe = now
+        gap = max(self.min_gap_s, self.probe_gap * self.probe_s.get(other, 0.0))
+        if now - self.t_probe > gap:
+            self._probing = other
+            self.t_probe = now
+            return other
+        self._probing = None
+        return best
+
+    def record(self, threads: int, seconds: float, steps: int) -> None:
+        """Time of a kernel call of ``steps`` steps on ``threads`` threads."""
+        if steps < self.min_steps or threads not in self.cands:
+            return
+        self.cost[threads] = seconds / steps
+        if self._probing == threads:
+            self.probe_s[threads] = seconds
+            self._probing = None
 
 
 class Simulation:
@@ -62,8 +156,11 @@ class Simulation:
         Explicit discs and bonds (default: :func:`dem.packing.generate_specimen`).
     skin : float, optional
         Verlet skin (m); default ``0.1 * r_min``.
-    threads : int, optional
-        numba threads for this run (default: all).
+    threads : int, "auto" or None
+        numba threads for this run. ``"auto"`` (or None, the default) picks the faster of one
+        thread and all threads by timing the run's own kernel calls (:class:`AutoThreads`), so
+        that a busy machine falls back to one thread; results do not depend on the choice
+        (every thread count gives bit-identical results).
 
     Attributes
     ----------
@@ -83,7 +180,13 @@ class Simulation:
                  skin: float | None = None, threads: int | None = None, _restore: bool = False):
         scene.validate()
         self.scene = scene
+        if threads == "auto":
+            threads = None
+        if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int)
+                                    or threads < 1):
+            raise ParameterError("threads", threads, 'must be a positive integer or "auto"')
         self.threads = threads
+        self.auto_threads = AutoThreads(max_threads()) if threads is None else None
         self.stop_reason = ""
         self.wall_seconds = 0.0
         self.run_id: str | None = None  # set by a run folder (dem.manifest)
@@ -256,20 +359,32 @@ class Simulation:
         return energy(self.state, self.scene, self.dt)
 
     # ------------------------------------------------------------------ stepping
-    def _kernel(self, nsteps: int, stop: np.ndarray, bufs: dict) -> tuple[int, int]:
-        one = (self.threads == 1 or (self.threads is None and get_threads() == 1)
-               or self.n < self.parallel_min_particles)
+    def _threads_now(self) -> int:
+        if self.n < self.parallel_min_particles:
+            return 1  # small scenes: per-step parallel regions cost more than they save
+        if self.auto_threads is not None:
+            return self.auto_threads.choose()
+        return int(self.threads)
+
+    def _kernel(self, nsteps: int, stop: np.ndarray, bufs: dict,
+                use: int | None = None) -> tuple[int, int]:
+        if use is None:
+            use = self._threads_now()
         old = get_threads()
-        if one and old != 1:
-            set_threads(1)  # small scenes: per-step parallel regions cost more than they save
+        if use != old:
+            set_threads(use)
         st = self.state
+        t0 = _time.perf_counter()
         try:
-            return K.run_chunk(nsteps, self.dt, st.skin, stop, st.particles, st.contacts,
-                               st.walls, st.blocks, st.laws, st.clock, bufs["history"],
-                               bufs["cracks"], bufs["sensors"], bufs["mtm"])
+            out = K.run_chunk(nsteps, self.dt, st.skin, stop, st.particles, st.contacts,
+                              st.walls, st.blocks, st.laws, st.clock, bufs["history"],
+                              bufs["cracks"], bufs["sensors"], bufs["mtm"])
         finally:
-            if one and old != 1:
+            if use != old:
                 set_threads(old)
+        if self.auto_threads is not None and self.n >= self.parallel_min_particles:
+            self.auto_threads.record(use, _time.perf_counter() - t0, out[1])
+        return out
 
     def _blowup(self) -> SimulationError:
         ris, ps = self.state.clock.ris, self.state.particles.ps
@@ -293,6 +408,9 @@ class Simulation:
         kernel_recs = [r for r in self.recorders if r.slot]
         while done < nsteps:
             todo = nsteps - done
+            use = self._threads_now()
+            if self.auto_threads is not None and self.n >= self.parallel_min_particles:
+                todo = min(todo, self.auto_threads.steps_cap())
             bufs = {"sensors": None, "mtm": None}
             for r in kernel_recs:
                 bufs[r.slot] = r.buffer(self, todo)
@@ -301,7 +419,7 @@ class Simulation:
             if bufs["mtm"] is None:
                 bufs["mtm"] = _recorders.events.idle_buffer()
             n_before = self.n_cracks
-            code, did = self._kernel(todo, stop, bufs)
+            code, did = self._kernel(todo, stop, bufs, use)
             done += did
             for r in kernel_recs:
                 r.collect(self, bufs[r.slot])
@@ -325,7 +443,7 @@ class Simulation:
 
     def _with_threads(self, fn):
         if self.threads is None:
-            return fn()
+            return fn()  # "auto": the thread count is set per kernel call
         old = get_threads()
         set_threads(self.threads)
         try:
@@ -396,7 +514,7 @@ class Simulation:
         return save(self, path)
 
     @classmethod
-    def load(cls, path: str | Path, threads: int | None = None) -> Simulation:
+    def load(cls, path: str | Path, threads: int | str | None = None) -> Simulation:
         """Resume from a checkpoint written by :meth:`save` (:func:`dem.checkpoint.load`).
 
         Raises

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 
@@ -234,6 +235,61 @@ def test_parallel_kernel_is_bit_identical_to_one_thread():
     b.run(max_steps=4000, progress=False)
     assert a.n_cracks > 5  # the comparison covers bond breaks and MTM events
     _same(a, b)
+
+
+def test_auto_threads_switching_every_call_is_bit_identical_to_one_thread():
+    """``threads="auto"`` switches between 1 and 2 threads from one kernel call to the next;
+    forced here to switch in a fixed pattern at every call, the run must still equal one thread
+    bit for bit, because every thread count gives the same result and where a call ends
+    changes nothing."""
+    import numba
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("numba has one thread on this machine (NUMBA_NUM_THREADS=1)")
+    sc = _weak_scene(n=1200, mtm_on=True)
+    a = Simulation(sc, threads=1)
+    a.run(max_steps=3000, progress=False)
+    b = Simulation(sc, threads="auto")
+    b.parallel_min_particles = 0
+    auto = b.auto_threads
+    cycle = itertools.cycle([1, 2, 2, 1, 1, 1, 2])
+    used = []
+    auto.choose = lambda: used.append(next(cycle)) or used[-1]
+    b.run(max_steps=3000, progress=False)
+    assert {1, 2} <= set(used) and used.count(1) > 3 and used.count(2) > 3
+    assert a.n_cracks > 5
+    _same(a, b)
+
+
+def test_auto_threads_rule_falls_back_to_one_thread_when_two_are_slower():
+    from dem.stepper import AutoThreads
+
+    now = [0.0]
+    a = AutoThreads(2, busy=True, clock=lambda: now[0])
+    assert a.choose() == 1  # busy machine: start on one thread
+    a.record(1, 0.2, 200)   # 1 ms per step
+    assert a.choose() == 2 and a.steps_cap() == a.probe_steps
+    a.record(2, 1.0, 100)   # 10 ms per step: a probe of 1 s
+    picks = []
+    for _ in range(400):    # 400 calls of 0.2 s on one thread: 80 s
+        now[0] += 0.2
+        c = a.choose()
+        picks.append(c)
+        a.record(c, 0.2 if c == 1 else 1.0, 200 if c == 1 else 100)
+    # probes of the slow count every 20 probe durations (20 s): about 4 in 80 s, no more
+    assert 3 <= picks.count(2) <= 5
+    # and when two threads become faster, it moves over after the next probe
+    for _ in range(200):
+        now[0] += 0.2
+        c = a.choose()
+        a.record(c, 0.2 if c == 1 else 0.05, 200 if c == 1 else 100)
+    assert a.choose() == 2
+
+
+@pytest.mark.parametrize("bad", [0, -1, 1.5, "all", True])
+def test_bad_threads_is_a_parameter_error(bad):
+    with pytest.raises(ParameterError, match="threads"):
+        Simulation(longmaxi_shale(n_particles=150), threads=bad)
 
 
 def test_bad_checkpoint_is_a_format_error(tmp_path):
