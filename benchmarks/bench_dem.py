@@ -8,6 +8,12 @@ Cases (``--case``):
 * ``tradeoff`` (issue 8): the reduced paper test run to 30 % post-peak at time-step safety factors
   0.2-1.0 (``--safety``) and at several resolutions (``--sizes``): wall time against UCS, Young's
   modulus and crack count at the peak, relative to the finest setting;
+* ``order`` (issue 15): our packing vs the same discs shuffled vs the peers' file
+  (/work/shared/peers/make_specimen.py, random order; ``--peers-file``), each kept in the
+  run's spatial order (the default) and, for comparison, in the input order;
+* ``busy`` (issue 15): 1 thread, 2 threads and ``threads="auto"`` while the benchmark runs 0, 1
+  and 2 competing busy processes of its own (``--loads``);
+* ``paper``: the paper specimen with its recorders on (9 PVBM sensors + MTM), 1, 2 and auto;
 * ``recording``: plain vs +PVBM sensors (9) vs +MTM vs both, on a 4,000-disc specimen with bond
   strengths scaled by ``--strength-scale`` so that bonds break all the time (MTM bookkeeping
   only costs when cracks happen); the crack counts of all variants must agree (recording must not
@@ -23,6 +29,9 @@ Usage::
     .venv/bin/python benchmarks/bench_dem.py --case scaling
     .venv/bin/python benchmarks/bench_dem.py --case recording --steps 3000
     .venv/bin/python benchmarks/bench_dem.py --case tradeoff --sizes 1000 2000 --velocity 0.15
+    .venv/bin/python benchmarks/bench_dem.py --case order --peers-file specimen2d.txt
+    .venv/bin/python benchmarks/bench_dem.py --case busy --particles 16884 --steps 400
+    .venv/bin/python benchmarks/bench_dem.py --case paper --steps 1000
     .venv/bin/python benchmarks/bench_dem.py --smoke   # every case, tiny: does it still run?
 """
 
@@ -30,6 +39,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing as mp
 import os
 import statistics
 import time
@@ -37,6 +47,7 @@ import time
 import numpy as np
 
 from dem.engine import Simulation
+from dem.packing import ParticleSet, generate_specimen
 from dem.presets import longmaxi_shale
 from _machine import machine  # noqa: E402  (benchmarks/, beside this script)
 
@@ -77,6 +88,115 @@ def case_full(steps: int, repeats: int, n: int | None = None) -> list[dict]:
                     "best_particle_steps_per_s": sim.n * steps / min(ts),
                     "particle_steps_per_cpu_s": sim.n * steps / statistics.median(CPU[id(sim)])})
     return out
+
+
+def _rate_row(case: str, sim: Simulation, steps: int, ts: list[float], **extra) -> dict:
+    med = statistics.median(ts)
+    return {"case": case, **extra, "particles": sim.n, "steps": steps, "seconds": ts,
+            "particle_steps_per_s": sim.n * steps / med,
+            "particle_steps_per_cpu_s": sim.n * steps / statistics.median(CPU[id(sim)])}
+
+
+def _interleaved(sims: dict, steps: int, repeats: int, warm: int = 20) -> dict:
+    for sim in sims.values():
+        sim.advance(warm)
+    times = {k: [] for k in sims}
+    for _ in range(repeats):
+        for k, sim in sims.items():
+            times[k].append(time_steps(sim, steps))
+    return times
+
+
+def read_peers_file(path: str, bond_gap: float = 1e-3) -> ParticleSet:
+    """The peers' specimen (``x y r`` in mm, one disc a line), bonds at gaps below
+    ``bond_gap * min(r1, r2)`` (their contacts are exactly tangent), in the file's order."""
+    from scipy.spatial import cKDTree
+    a = np.loadtxt(path) * 1e-3
+    x, y, r = a[:, 0], a[:, 1], a[:, 2]
+    pairs = cKDTree(a[:, :2]).query_pairs(2.0 * r.max() * 1.01, output_type="ndarray")
+    i, j = pairs[:, 0], pairs[:, 1]
+    gap = np.hypot(x[j] - x[i], y[j] - y[i]) - r[i] - r[j]
+    sel = gap < bond_gap * np.minimum(r[i], r[j])
+    return ParticleSet(x, y, r, pairs[sel])
+
+
+def case_order(steps: int, repeats: int, n: int, peers_file: str | None,
+               threads: int) -> list[dict]:
+    sc = longmaxi_shale(n_particles=n)
+    own = generate_specimen(sc.specimen)
+    perm = np.random.default_rng(0).permutation(own.n)
+    inv = np.empty_like(perm)
+    inv[perm] = np.arange(own.n)
+    shuf = ParticleSet(own.x[perm], own.y[perm], own.r[perm], inv[own.bonds])
+    inputs = {"own packing": own, "shuffled": shuf}
+    if peers_file and os.path.exists(peers_file):
+        inputs["peers file"] = read_peers_file(peers_file)
+    sims = {}
+    for name, p in inputs.items():
+        for sort in (True, False):
+            if name == "own packing" and not sort:
+                continue  # already in the spatial order
+            old = Simulation.sort_min_particles
+            Simulation.sort_min_particles = 0 if sort else 10 ** 12
+            try:
+                sims[(name, sort)] = Simulation(sc, particles=p, threads=threads)
+            finally:
+                Simulation.sort_min_particles = old
+    times = _interleaved(sims, steps, repeats)
+    out = [_rate_row("order", sims[k], steps, ts, input=k[0], spatial_order=k[1],
+                     threads=threads, pairs=int(sims[k].pi.size), bonds=sims[k].n_bonds0)
+           for k, ts in times.items()]
+    base = out[0]["particle_steps_per_s"]
+    for r in out:
+        r["ratio_to_own"] = r["particle_steps_per_s"] / base
+    return out
+
+
+def _burn(stop) -> None:  # a competing CPU load: one busy process
+    x = 0
+    while not stop.is_set():
+        for _ in range(100000):
+            x += 1
+
+
+def case_busy(steps: int, repeats: int, n: int, loads=(0, 1, 2)) -> list[dict]:
+    sc = longmaxi_shale(n_particles=n)
+    sims = {th: Simulation(sc, threads=th) for th in (1, 2, "auto")}
+    for sim in sims.values():
+        sim.parallel_min_particles = 0
+    out = []
+    ctx = mp.get_context("spawn")
+    for load in loads:
+        stop = ctx.Event()
+        procs = [ctx.Process(target=_burn, args=(stop,), daemon=True) for _ in range(load)]
+        for p in procs:
+            p.start()
+        try:
+            time.sleep(0.5 if load else 0.0)
+            CPU.clear()
+            times = _interleaved(sims, steps, repeats, warm=20)
+        finally:
+            stop.set()
+            for p in procs:
+                p.join(5)
+        base = statistics.median(times[1])
+        for th, ts in times.items():
+            auto = sims[th].auto_threads
+            out.append(_rate_row("busy", sims[th], steps, ts, threads=th, competing_procs=load,
+                                 ratio_to_1_thread=base / statistics.median(ts),
+                                 load_avg=os.getloadavg()[0],
+                                 auto_costs_ms_per_step=None if auto is None else
+                                 {k: 1e3 * v for k, v in auto.cost.items()}))
+    return out
+
+
+def case_paper(steps: int, repeats: int, n: int | None = None) -> list[dict]:
+    kw = {} if n is None else {"n_particles": n}
+    sc = longmaxi_shale(sensors=True, mtm=True, **kw)
+    sims = {th: Simulation(sc, threads=th) for th in (1, 2, "auto")}
+    times = _interleaved(sims, steps, repeats, warm=50)
+    return [_rate_row("paper+recorders", sims[th], steps, ts, threads=th) for th, ts in
+            times.items()]
 
 
 def case_scaling(repeats: int, sizes=(1000, 4000, 16884, 64000),
@@ -178,14 +298,19 @@ def case_tradeoff(safeties, sizes, velocity: float, max_steps: int | None = None
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--case", choices=("full", "scaling", "recording", "tradeoff", "all"),
-                    default="all")
+    ap.add_argument("--case", choices=("full", "scaling", "recording", "tradeoff", "order",
+                                       "busy", "paper", "all"), default="all")
+    ap.add_argument("--peers-file", default="/work/shared/peers/specimen2d.txt",
+                    help="the peers' specimen (x y r in mm) for --case order")
+    ap.add_argument("--loads", type=int, nargs="+", default=[0, 1, 2],
+                    help="competing busy processes for --case busy")
     ap.add_argument("--safety", type=float, nargs="+", default=[0.2, 0.4, 0.6, 0.8, 1.0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 2000, 4000])
     ap.add_argument("--velocity", type=float, default=0.05, help="platen speed, tradeoff case")
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--particles", type=int, default=4000, help="size for --case recording")
+    ap.add_argument("--particles", type=int, default=None,
+                    help="size for --case recording (default 4000), order and busy (16884)")
     ap.add_argument("--strength-scale", type=float, default=0.02)
     ap.add_argument("--threads", type=int, default=1, help="threads for --case recording")
     ap.add_argument("--json", default=None, help="write the results here")
@@ -199,12 +324,23 @@ def main() -> None:
         res["results"] += case_scaling(1, sizes=(300, 600), steps_override=20)
         res["results"] += case_recording(30, 1, 300, a.strength_scale, 1)
         res["results"] += case_tradeoff([0.8, 1.0], [300], 0.15, max_steps=200)
+        res["results"] += case_order(20, 1, 300, None, 1)
+        res["results"] += case_busy(20, 1, 300, loads=(0, 1))
+        res["results"] += case_paper(10, 1, n=300)
     if not a.smoke and a.case in ("full", "all"):
         res["results"] += case_full(a.steps, a.repeats)
     if not a.smoke and a.case in ("scaling", "all"):
         res["results"] += case_scaling(a.repeats)
     if not a.smoke and a.case in ("recording", "all"):
-        res["results"] += case_recording(a.steps, a.repeats, a.particles, a.strength_scale, a.threads)
+        res["results"] += case_recording(a.steps, a.repeats, a.particles or 4000,
+                                         a.strength_scale, a.threads)
+    if not a.smoke and a.case == "order":
+        res["results"] += case_order(a.steps, a.repeats, a.particles or 16884, a.peers_file,
+                                     a.threads)
+    if not a.smoke and a.case == "busy":
+        res["results"] += case_busy(a.steps, a.repeats, a.particles or 16884, tuple(a.loads))
+    if not a.smoke and a.case == "paper":
+        res["results"] += case_paper(a.steps, a.repeats, a.particles)
     if not a.smoke and a.case == "tradeoff":
         res["results"] += case_tradeoff(a.safety, a.sizes, a.velocity)
     res["machine"]["load_avg_end"] = os.getloadavg()

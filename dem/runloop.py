@@ -22,7 +22,12 @@ from aekit.errors import ParameterError
 from dem._kernels import integrate as K
 from dem._kernels.record import RPEAK, RSTRAIN, RSTRESS
 
-__all__ = ["run_loop", "stop_rule", "step_cap", "progress_fraction"]
+__all__ = ["run_loop", "stop_rule", "step_cap", "progress_fraction", "kernels_cold",
+           "COMPILE_SECONDS"]
+
+#: first-use compile time of the step kernel measured on the project's 2-core machine
+#: (docs/performance.md, "DEM speed that holds everywhere"); shown when the cache is cold
+COMPILE_SECONDS = 60
 
 #: axial strain that bounds the step cap of a run without ``max_strain``
 CAP_STRAIN = 0.1
@@ -82,6 +87,20 @@ def _reason(sim, stop: np.ndarray, capped: bool) -> str:
     return "post_peak_drop"
 
 
+def kernels_cold() -> bool:
+    """Whether the first kernel call of this process will compile the step kernel.
+
+    False once it is compiled or loaded in this process, or when numba's on-disk cache holds an
+    entry for the current source (numba drops the entries of a changed source file).
+    """
+    if K.run_chunk.signatures:
+        return False
+    try:
+        return len(K.run_chunk._cache._cache_file._load_index()) == 0
+    except AttributeError:  # numba internals moved: no compiled kernel yet, so assume cold
+        return True
+
+
 class _Bar:
     """tqdm bar in percent of the stop rule; says when numba compiles the kernel."""
 
@@ -89,9 +108,9 @@ class _Bar:
         self.bar = None
         if on:
             from tqdm.auto import tqdm
-            first = not K.run_chunk.signatures
-            self.bar = tqdm(total=100.0, unit="%", dynamic_ncols=True,
-                            desc="compiling (first use)" if first else "dem",
+            desc = (f"compiling the DEM kernels (first use, about {COMPILE_SECONDS} s)"
+                    if kernels_cold() else "dem")
+            self.bar = tqdm(total=100.0, unit="%", dynamic_ncols=True, desc=desc,
                             bar_format="{desc}: {percentage:3.0f}%|{bar}| [{elapsed}<{remaining}"
                                        "{postfix}]")
             self.bar.refresh()
