@@ -33,8 +33,9 @@ from dem.state import State
 
 __all__ = ["save", "load", "VERSION", "read_meta"]
 
-#: checkpoint format version (1: the engine.py layout before the parts redesign; not readable)
-VERSION = 2
+#: checkpoint format version (1: the engine.py layout before the parts redesign; 2: before the
+#: particles' input order, ``state.particles.order``, issue 15; neither readable)
+VERSION = 3
 _GROUPS = {"particles": Particles, "contacts": Contacts, "walls": Walls, "blocks": Blocks,
            "laws": Laws, "clock": Clock}
 

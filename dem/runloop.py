@@ -25,9 +25,9 @@ from dem._kernels.record import RPEAK, RSTRAIN, RSTRESS
 __all__ = ["run_loop", "stop_rule", "step_cap", "progress_fraction", "kernels_cold",
            "COMPILE_SECONDS"]
 
-#: first-use compile time of the step kernel measured on the project's 2-core machine
+#: first-use compile time of the step kernel measured on the project's 2-core machine, loaded
 #: (docs/performance.md, "DEM speed that holds everywhere"); shown when the cache is cold
-COMPILE_SECONDS = 60
+COMPILE_SECONDS = 45
 
 #: axial strain that bounds the step cap of a run without ``max_strain``
 CAP_STRAIN = 0.1
