@@ -41,7 +41,7 @@ def test_simulate_detect_bvalue_compare_on_files(run, tmp_path, fmt, capsys):
     hits_file = tmp_path / f"hits.{fmt}"
     # PVBM detection on the sensor traces with the paper's settings (threshold 0.05 m/s,
     # HDT 20 steps, max duration 40 steps)
-    assert main(["detect", str(run / "sensors.npz"), "--threshold", "0.05", "--hdt", "20 steps",
+    assert main(["detect", str(run / "sensors.npz"), "--threshold", "0.05m/s", "--hdt", "20 steps",
                  "--max-duration", "40 steps", "--quiet", "-o", str(hits_file)]) == 0
     hits = _read_plain(hits_file)
     assert {"time", "channel", "amplitude_db", "energy"} <= set(hits.columns)
@@ -106,7 +106,7 @@ def test_simulate_detect_bvalue_compare_on_files(run, tmp_path, fmt, capsys):
 
 def test_compare_and_bvalue_refuse_to_overwrite_without_force(run, tmp_path, capsys):
     hits = tmp_path / "hits.parquet"
-    assert main(["detect", str(run / "sensors.npz"), "--threshold", "0.05", "--hdt", "20 steps",
+    assert main(["detect", str(run / "sensors.npz"), "--threshold", "0.05m/s", "--hdt", "20 steps",
                  "--quiet", "-o", str(hits)]) == 0
     b = tmp_path / "b.csv"
     args = ["bvalue", str(hits), "--sensor", SENSOR, "--quiet", "-o", str(b)]

@@ -37,7 +37,7 @@ import numpy as np
 
 import pandas as pd
 
-from aekit.catalogue import COLUMNS, Catalogue, make_catalogue
+from aekit.catalogue import COLUMNS, Catalogue, default_energy_kind, make_catalogue
 from aekit.errors import ParameterError
 from aekit.hits import _kernels as K
 from aekit.hits.features import (EU, db_reference_for, next_pow2, parse_threshold, parse_time,
@@ -781,7 +781,8 @@ def _fast_catalogue(cols: dict[str, np.ndarray], *, units: dict, settings: dict,
             data[c] = pd.array(v, dtype=want)
     cat = Catalogue(pd.DataFrame(data, copy=False))
     cat.attrs = {"source": "detected", "units": dict(units or {}),
-                 "settings": dict(settings or {}), "files": [str(f) for f in (files or [])]}
+                 "settings": dict(settings or {}), "files": [str(f) for f in (files or [])],
+                 "energy_kind": default_energy_kind("detected", units)}
     return cat
 
 
