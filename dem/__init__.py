@@ -19,6 +19,7 @@ Examples
 2000
 """
 
+from dem.calibrate import calibrate
 from dem.packing import ParticleSet, generate_specimen
 from dem.presets import longmaxi_shale, paper_sensors
 from dem.properties import estimate_vs, young_modulus
@@ -31,4 +32,4 @@ from dem.scene import (JointSet, Loading, Material, Recording, Scene, Sensor, Se
 __all__ = ["Scene", "Specimen", "Material", "JointSet", "Loading", "Sensor", "Sensors",
            "Recording", "TimeStep", "ParticleSet", "generate_specimen", "Simulation",
            "RunResult", "estimate_vs", "young_modulus", "longmaxi_shale", "paper_sensors",
-           "run_to_folder", "RunFolder"]
+           "run_to_folder", "RunFolder", "calibrate"]

@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from aekit.errors import AEKitError
 
 # Order as shown in ``aekit --help``. A module that is missing (a partial install) is skipped.
-SUBCOMMANDS = ("demo", "info", "detect", "bvalue", "simulate", "compare", "locate")
+SUBCOMMANDS = ("demo", "info", "detect", "bvalue", "simulate", "calibrate", "compare", "locate")
 
 
 def build_parser() -> argparse.ArgumentParser:
