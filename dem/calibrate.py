@@ -227,7 +227,8 @@ def _as_scene(preset_or_scene, n_particles: int | None, seed: int | None) -> Sce
 
 
 def calibrate(preset_or_scene: Scene | str, targets: dict[str, float], *,
-              n_particles: int | None = None, seed: int | None = None, tol: float = 0.02,
+              n_particles: int | None = None, seed: int | None = None,
+              start: tuple[float, float] = (1.0, 1.0), tol: float = 0.02,
               max_runs: int = 8, max_step: float = 3.0, threads: int | None = None,
               progress: bool = False, folder: str | Path | None = None,
               runner: Callable[..., list[dict]] | None = None) -> Calibration:
@@ -241,10 +242,12 @@ def calibrate(preset_or_scene: Scene | str, targets: dict[str, float], *,
         ``{"ucs": Pa, "young": Pa}`` (both required).
     n_particles, seed : int, optional
         With a preset name: the specimen size and packing seed.
+    start : (float, float)
+        The first trial's moduli and strengths factors (default: the input scene itself).
     tol : float
         Relative tolerance on both targets (0.02 = 2 %).
     max_runs : int
-        At most this many runs (the first is the input scene itself).
+        At most this many runs.
     max_step : float
         Largest change of a factor in one iteration (a ratio, > 1).
     threads : int, optional
@@ -297,7 +300,9 @@ def calibrate(preset_or_scene: Scene | str, targets: dict[str, float], *,
     runner = runner or run_trials
     ystar = np.log([tgt["young"], tgt["ucs"]])
     jac = np.eye(2)          # the scaling structure: E ~ moduli, UCS ~ strengths
-    x = np.zeros(2)          # ln(moduli factor), ln(strengths factor)
+    if len(start) != 2 or not all(math.isfinite(v) and v > 0 for v in start):
+        raise ParameterError("start", start, "expected two positive factors (moduli, strengths)")
+    x = np.log(np.asarray(start, dtype=float))   # ln(moduli factor), ln(strengths factor)
     rows: list[dict] = []
     prev: tuple[np.ndarray, np.ndarray] | None = None
     lim = math.log(max_step)
@@ -310,6 +315,10 @@ def calibrate(preset_or_scene: Scene | str, targets: dict[str, float], *,
         r.update(run=k, moduli=a, strengths=b, err_ucs=r["ucs"] / tgt["ucs"] - 1.0,
                  err_young=r["young"] / tgt["young"] - 1.0)
         rows.append(r)
+        if folder is not None:   # each trial on disk as it finishes (a long calibration)
+            Path(folder).mkdir(parents=True, exist_ok=True)
+            with atomic_write(Path(folder) / "trials.csv") as tmp:
+                pd.DataFrame(rows).to_csv(tmp, index=False)
         if max(abs(r["err_ucs"]), abs(r["err_young"])) <= tol:
             break
         y = np.log([r["young"], r["ucs"]])

@@ -39,6 +39,9 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--young", type=float, required=True, help="target Young's modulus in GPa")
     p.add_argument("--tol", type=float, default=0.02, help="relative tolerance (default 0.02)")
     p.add_argument("--max-runs", type=int, default=8, help="at most this many runs (default 8)")
+    p.add_argument("--start", type=float, nargs=2, default=(1.0, 1.0),
+                   metavar=("MODULI", "STRENGTHS"),
+                   help="factors of the first run (default 1 1: the preset as it is)")
     p.add_argument("--preset", choices=PRESETS, default=None, help="default longmaxi-shale")
     p.add_argument("--particles", type=int, default=None, help="number of discs (paper 16884)")
     p.add_argument("--seed", type=int, default=None, help="packing seed (default 1)")
@@ -71,7 +74,8 @@ def run(args: argparse.Namespace) -> int:
     ns.sensors, ns.mtm, ns.max_strain = None, None, None
     scene = scene_from_args(ns)
     cal = calibrate(scene, {"ucs": args.ucs * 1e6, "young": args.young * 1e9}, tol=args.tol,
-                    max_runs=args.max_runs, threads=args.threads, progress=not args.quiet,
+                    start=tuple(args.start), max_runs=args.max_runs,
+                    threads=args.threads, progress=not args.quiet,
                     folder=out)
     b = cal.best
     print(f"{'converged' if cal.converged else 'NOT converged'} in {len(cal.trials)} runs "
