@@ -17,7 +17,8 @@ residual with a quasi-Newton (Broyden) iteration on the logarithms of the two fa
 Jacobian updated from the runs themselves:
 
 ``x = (ln a, ln b)``, ``y(x) = (ln E, ln UCS)``, ``J0 = I`` (the scaling structure),
-``x_{k+1} = x_k + J_k^{-1} (y* - y(x_k))``, Broyden's rank-one update of ``J`` after each run.
+``x_{k+1} = x_k + J_k^{-1} (y* - y(x_k))``, Broyden's rank-one update of ``J`` after each
+run, kept within :data:`JAC_BOUNDS`.
 
 Every trial is one deterministic run of the same specimen (same packing seed), so a
 calibration is reproducible bit for bit. Trials run serially through :func:`run_trials`, the
@@ -55,6 +56,10 @@ __all__ = ["calibrate", "scale_scene", "run_trials", "measure", "Calibration", "
 
 #: what :func:`calibrate` can match, each with its unit
 TARGETS = {"ucs": "Pa", "young": "Pa"}
+
+#: bounds of the Broyden Jacobian d(ln E, ln UCS)/d(ln moduli, ln strengths): diagonal in
+#: [0.5, 1.5] around the scaling structure's 1, cross terms in [-0.5, 0.5]
+JAC_BOUNDS = (np.array([[0.5, -0.5], [-0.5, 0.5]]), np.array([[1.5, 0.5], [0.5, 1.5]]))
 
 
 def scale_scene(scene: Scene, moduli: float = 1.0, strengths: float = 1.0) -> Scene:
@@ -326,6 +331,9 @@ def calibrate(preset_or_scene: Scene | str, targets: dict[str, float], *,
             dx, dy = x - prev[0], y - prev[1]
             if float(dx @ dx) > 0:
                 jac = jac + np.outer(dy - jac @ dx, dx) / float(dx @ dx)
+            # a small specimen's UCS is not smooth in the strengths (one bond more or less on
+            # the failure path moves it by 10 %): keep the Jacobian near the scaling structure
+            jac = np.clip(jac, JAC_BOUNDS[0], JAC_BOUNDS[1])
             if not np.all(np.isfinite(jac)) or abs(np.linalg.det(jac)) < 0.05:
                 jac = np.eye(2)   # a degenerate update: fall back on the scaling structure
         prev = (x.copy(), y)

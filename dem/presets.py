@@ -16,9 +16,15 @@ import math
 from dem.scene import (JointSet, Loading, Material, Recording, Scene, Sensor, Sensors, Specimen,
                        TimeStep)
 
-__all__ = ["longmaxi_shale", "paper_sensors"]
+__all__ = ["longmaxi_shale", "paper_sensors", "CALIBRATION"]
 
 _N_PAPER = 16884
+
+#: Table 1 recalibrated for this engine's packing to the paper's Table 2 (UCS 173.12 MPa,
+#: E 27.59 GPa) by :func:`dem.calibrate.calibrate`: every modulus times ``moduli``, every
+#: strength times ``strengths`` (docs/dem.md, "Calibration", gives the command and the runs).
+CALIBRATION = {"moduli": 1.2522, "strengths": 1.3189, "n_particles": 2000, "velocity": 0.15,
+               "runs": 4, "date": "2026-12-16"}
 
 
 def paper_sensors(width: float = 0.05, height: float = 0.1) -> list[Sensor]:
@@ -34,7 +40,7 @@ def paper_sensors(width: float = 0.05, height: float = 0.1) -> list[Sensor]:
 
 def longmaxi_shale(n_particles: int = _N_PAPER, seed: int = 1, sensors: bool = False,
                    mtm: bool = False, joints: bool = True, bedding_dip: float = 0.0,
-                   bedding_spacing: float = 0.01) -> Scene:
+                   bedding_spacing: float = 0.01, calibrated: bool = False) -> Scene:
     """The paper's PFC2D model of Longmaxi marine shale (Table 1), 50 mm x 100 mm.
 
     Parameters
@@ -54,6 +60,11 @@ def longmaxi_shale(n_particles: int = _N_PAPER, seed: int = 1, sensors: bool = F
         ``bedding_spacing`` (10 mm), an assumption stated in docs/dem.md.
     bedding_dip, bedding_spacing : float
         Bedding angle (deg) and spacing (m).
+    calibrated : bool
+        False (default): Table 1's micro-properties as printed. True: Table 1 with the moduli
+        and strengths scaled by :data:`CALIBRATION` (found by :func:`dem.calibrate.calibrate`
+        so that this engine's packing gives the paper's simulated UCS and E; Table 1 was
+        calibrated for PFC's packing). The stiffness ratios, friction and damping stay.
 
     Notes
     -----
@@ -72,8 +83,13 @@ def longmaxi_shale(n_particles: int = _N_PAPER, seed: int = 1, sensors: bool = F
                    kn=10000e9, ks=3700e9, ten=30e6, coh=80e6, fa=40.0,
                    fric=math.tan(math.radians(20.0)), dilation=0.0)] if joints else []
     sens = Sensors(points=paper_sensors(), radius=0.0, every=1) if sensors else None
-    return Scene(specimen=spec, material=mat, joints=js,
-                 loading=Loading(platens=True, velocity=0.05, max_strain=0.02,
-                                 post_peak_drop=0.3, min_peak_stress=10e6),
-                 sensors=sens, record=Recording(history_every=50, mtm=mtm),
-                 timestep=TimeStep(safety=0.8), name="longmaxi-shale")
+    scene = Scene(specimen=spec, material=mat, joints=js,
+                  loading=Loading(platens=True, velocity=0.05, max_strain=0.02,
+                                  post_peak_drop=0.3, min_peak_stress=10e6),
+                  sensors=sens, record=Recording(history_every=50, mtm=mtm),
+                  timestep=TimeStep(safety=0.8), name="longmaxi-shale")
+    if calibrated:
+        from dem.calibrate import scale_scene
+        scene = scale_scene(scene, CALIBRATION["moduli"], CALIBRATION["strengths"])
+        scene.name = "longmaxi-shale-calibrated"
+    return scene

@@ -105,3 +105,27 @@ def test_cli_calibrate_writes_the_trials_and_refuses_overwrite(tmp_path, capsys)
     assert main(argv) == 2                       # the files exist: refused without --force
     assert "--force" in capsys.readouterr().err
     assert main(argv[:-2] + ["--ucs", "-5", "-o", str(tmp_path / "x")]) == 2
+
+
+def test_calibrated_preset_keeps_table1_and_scales_it():
+    from dem.presets import CALIBRATION
+    t1, cal = longmaxi_shale(n_particles=500), longmaxi_shale(n_particles=500, calibrated=True)
+    assert t1.material.pb_ten == 170e6 and t1.material.emod == 22e9   # Table 1 as printed
+    a, b = CALIBRATION["moduli"], CALIBRATION["strengths"]
+    assert cal.material.emod == pytest.approx(22e9 * a) and cal.joints[0].ks == 3700e9 * a
+    assert cal.material.pb_coh == pytest.approx(150e6 * b) and cal.joints[0].ten == 30e6 * b
+    assert cal.material.kratio == t1.material.kratio and cal.material.pb_fa == t1.material.pb_fa
+    assert cal.specimen == t1.specimen and cal.name == "longmaxi-shale-calibrated"
+
+
+#: the calibrated preset's 500-disc run at 3x the paper's platen speed (2026-12-16; a change that
+#: moves these numbers says why in docs/accuracy.md section 7)
+CAL_PINS = {"ucs": 215.8655e6, "young": 30.9277e9, "steps": 19717, "cracks": 102}
+
+
+def test_calibrated_preset_reduced_run_is_pinned():
+    sc = longmaxi_shale(n_particles=500, calibrated=True)
+    sc.loading.velocity = 0.15
+    r = run_trials([sc])[0]
+    for key, pin in CAL_PINS.items():
+        assert r[key] == pytest.approx(pin, rel=1e-3), (key, r[key], pin)
