@@ -21,11 +21,11 @@ __all__ = ["longmaxi_shale", "paper_sensors", "CALIBRATION"]
 _N_PAPER = 16884
 
 #: Table 1 recalibrated for this engine's packing to the paper's Table 2 (UCS 173.12 MPa,
-#: E 27.59 GPa) by :func:`dem.calibrate.calibrate` at the paper's size (16,884 discs, seed 1, at
-#: 3x the paper's platen speed): every modulus times ``moduli``, every strength times
-#: ``strengths`` (docs/dem.md, "Calibration", gives the command and the runs).
-CALIBRATION = {"moduli": 1.2012, "strengths": 1.3412, "n_particles": 16884, "velocity": 0.15,
-               "runs": 2, "date": "2026-12-16"}
+#: E 27.59 GPa) by :func:`dem.calibrate.calibrate` at the paper's size (16,884 discs, seed 1; two
+#: runs at 3x the paper's platen speed, two at its speed): every modulus times ``moduli``,
+#: every strength times ``strengths`` (docs/dem.md, "Calibration": the commands and the runs).
+CALIBRATION = {"moduli": 1.2012, "strengths": 1.3543, "n_particles": 16884, "velocity": 0.05,
+               "runs": 4, "date": "2026-12-16"}
 
 
 def paper_sensors(width: float = 0.05, height: float = 0.1) -> list[Sensor]:

@@ -120,7 +120,7 @@ def test_calibrated_preset_keeps_table1_and_scales_it():
 
 #: the calibrated preset's 500-disc run at 3x the paper's platen speed (2026-12-16; a change that
 #: moves these numbers says why in docs/accuracy.md section 7)
-CAL_PINS = {"ucs": 219.2826e6, "young": 29.8258e9, "steps": 20203, "cracks": 105}
+CAL_PINS = {"ucs": 221.3288e6, "young": 29.8555e9, "steps": 20449, "cracks": 101}
 
 
 def test_calibrated_preset_reduced_run_is_pinned():
