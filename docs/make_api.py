@@ -28,6 +28,7 @@ SECTIONS = [
     ("DEM", "dem", None),
     ("DEM: PVBM", "dem.pvbm", None),
     ("DEM: MTM", "dem.mtm", None),
+    ("DEM: calibration", "dem.calibrate", None),
 ]
 
 
