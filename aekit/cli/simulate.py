@@ -30,7 +30,7 @@ __all__ = ["register", "run", "scene_from_args", "parse_cadence"]
 PRESETS = ("longmaxi-shale",)
 #: options that define the scene, refused together with --resume (the checkpoint has one)
 SCENE_OPTIONS = ("preset", "particles", "seed", "sensors", "mtm", "max_strain", "velocity",
-                 "no_joints", "config", "set")
+                 "no_joints", "calibrated", "config", "set")
 
 
 def parse_cadence(text: str) -> tuple[float | None, int | None]:
@@ -84,7 +84,12 @@ def register(subparsers) -> argparse.ArgumentParser:
                    help="platen speed in m/s (each; paper 0.05; must be > 0)")
     p.add_argument("--no-joints", action="store_true", default=None,
                    help="no smooth-joint bedding planes")
-    p.add_argument("--threads", type=int, default=None, help="numba threads (default all)")
+    p.add_argument("--calibrated", action="store_true", default=None,
+                   help="Table 1 recalibrated for this engine's packing (dem.presets.CALIBRATION: "
+                        "the paper-size run within 1 %% of the paper's UCS and E)")
+    p.add_argument("--threads", type=int, default=None,
+                   help="numba threads (default: auto, the faster of one and all threads, "
+                        "measured as the run goes)")
     p.add_argument("--resume", default=None,
                    help="continue from a checkpoint .npz or a run folder (no scene options)")
     p.add_argument("--checkpoint-every", default="30s",
@@ -110,7 +115,8 @@ def scene_from_args(args: argparse.Namespace):
         raise ParameterError("particles", particles, "need at least 50 discs")
     scene = longmaxi_shale(n_particles=particles, seed=1 if args.seed is None else args.seed,
                            sensors=args.sensors == "paper", mtm=bool(args.mtm),
-                           joints=not args.no_joints)
+                           joints=not args.no_joints,
+                           calibrated=bool(getattr(args, "calibrated", None)))
     if getattr(args, "config", None):
         scene = apply_overrides(scene, load_config(args.config))
     changes = parse_settings(list(getattr(args, "set", None) or []))
