@@ -42,8 +42,12 @@ else:
 # setuptools' finder (appended to sys.meta_path); then the import a user's script does
 _IMPORT = """
 import sys
+from pathlib import Path
 from importlib.util import spec_from_file_location
 root = sys.argv[1]
+if sys.argv[2] != "installed":  # simulate one install kind: drop the one this venv has
+    sys.path[:] = [p for p in sys.path if not p or Path(p).resolve() != Path(root).resolve()]
+    sys.meta_path[:] = [f for f in sys.meta_path if "editable" not in repr(f).lower()]
 if sys.argv[2] == "pth":
     sys.path.append(root)
 else:
@@ -92,3 +96,6 @@ def test_a_dem_folder_in_the_working_directory_does_not_shadow_dem(tmp_path, fol
     assert Path(file_) == ROOT / "dem" / "__init__.py" and has_sim == has_run == "True"
     # the finder install that this replaces: an empty namespace package, the bug
     assert run("finder") == ["None", "False", "False"]
+    # and this environment's own install (pip install -e . of this checkout)
+    file_, has_sim, has_run = run("installed")
+    assert Path(file_) == ROOT / "dem" / "__init__.py" and has_sim == has_run == "True"
