@@ -50,7 +50,7 @@ from pathlib import Path
 from typing import Any
 
 from aekit.errors import DatasetError
-from aekit.utils import atomic_write
+from aekit.utils import atomic_write, sha256_file
 
 __all__ = ["names", "registry", "fetch", "load", "cache_dir", "verify", "REGISTRY_PATH"]
 
@@ -112,14 +112,6 @@ def cache_dir() -> Path:
     return Path(base or Path.home() / ".cache") / "aekit"
 
 
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def verify(name: str, folder: str | os.PathLike) -> dict[str, Path]:
     """Check that ``folder`` holds every file of dataset ``name`` with the registered sha256.
 
@@ -139,7 +131,7 @@ def verify(name: str, folder: str | os.PathLike) -> dict[str, Path]:
         p = folder / f["name"]
         if not p.is_file():
             raise DatasetError(f"dataset {name!r}: file {p} is missing")
-        digest = _sha256(p)
+        digest = sha256_file(p)
         if digest != f["sha256"]:
             raise DatasetError(
                 f"dataset {name!r}: {p} is corrupted (sha256 {digest[:16]}..., expected "

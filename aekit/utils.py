@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import hashlib
 import os
 import re
 import tempfile
@@ -18,7 +19,7 @@ from pathlib import Path
 
 from aekit.errors import OutputError
 
-__all__ = ["atomic_write", "check_writable", "clean_stale_temp_files"]
+__all__ = ["atomic_write", "check_writable", "clean_stale_temp_files", "sha256_file"]
 
 _TMP = re.compile(r"^\..+\.aekit-(\d+)-[^.]+\.tmp$")
 
@@ -199,3 +200,22 @@ def atomic_write(path: str | os.PathLike) -> Iterator[Path]:
                 errno.ENOSPC, errno.EROFS, errno.EACCES, errno.EDQUOT, errno.EFBIG):
             raise OutputError(path, exc.strerror or type(exc).__name__) from exc
         raise
+
+
+def sha256_file(path: str | os.PathLike, block: int = 1 << 20) -> str:
+    """Hex sha256 of a file's bytes, read in blocks (the one helper for datasets, run-folder
+    manifests and batch parts).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> p = pathlib.Path(tempfile.mkdtemp()) / "x"
+    >>> _ = p.write_bytes(b"abc")
+    >>> sha256_file(p)[:16]
+    'ba7816bf8f01cfea'
+    """
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        while chunk := fh.read(block):
+            h.update(chunk)
+    return h.hexdigest()

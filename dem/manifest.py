@@ -27,7 +27,6 @@ Examples
 from __future__ import annotations
 
 import datetime as _dt
-import hashlib
 import json
 import re
 import uuid
@@ -35,7 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from aekit.errors import FormatError, ParameterError
-from aekit.utils import atomic_write
+from aekit.utils import atomic_write, sha256_file
 
 __all__ = ["Manifest", "read_manifest", "claim_folder", "remove_stale_temps", "RUN_FILES",
            "MANIFEST"]
@@ -46,14 +45,6 @@ RUN_FILES = ("scene.json", "summary.json", "history.csv", "history.parquet", "cr
              "stress_strain.png", "checkpoint.npz", "sensors.npz", "sensor_strain.npy",
              "pvbm_hits.parquet", "mtm_events.parquet", "snapshots.npz", "kinetic.csv", MANIFEST)
 _TEMP = re.compile(r"^\..+\.[A-Za-z0-9_]{8}\.tmp$")
-
-
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def read_manifest(folder: str | Path) -> dict[str, Any] | None:
@@ -141,7 +132,7 @@ class Manifest:
     def add(self, *names: str, write: bool = True) -> None:
         """Record files (already written) as this run's."""
         for n in names:
-            self.data["files"][n] = {"run_id": self.run_id, "sha256": _sha256(self.folder / n)}
+            self.data["files"][n] = {"run_id": self.run_id, "sha256": sha256_file(self.folder / n)}
         if write:
             self.write()
 

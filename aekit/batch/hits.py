@@ -36,6 +36,7 @@ import pandas as pd
 from aekit.catalogue import Catalogue, make_catalogue, read_catalogue
 from aekit.errors import AEKitError, FormatError, ParameterError
 from aekit.utils import atomic_write
+from aekit.utils import sha256_file as _sha256_file
 
 __all__ = ["detect", "BatchResult", "DEFAULT_SPLIT", "ERROR_COLUMNS", "resolve_inputs",
            "settings_key", "sha256_file", "split_trace"]
@@ -115,22 +116,7 @@ def resolve_inputs(paths_or_glob: str | os.PathLike | Iterable[str | os.PathLike
     return files
 
 
-def sha256_file(path: str | os.PathLike, block: int = 1 << 20) -> str:
-    """Hex sha256 of a file's bytes.
-
-    Examples
-    --------
-    >>> import tempfile, pathlib
-    >>> p = pathlib.Path(tempfile.mkdtemp()) / "x"
-    >>> _ = p.write_bytes(b"abc")
-    >>> sha256_file(p)[:16]
-    'ba7816bf8f01cfea'
-    """
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        while chunk := fh.read(block):
-            h.update(chunk)
-    return h.hexdigest()
+sha256_file = _sha256_file  # aekit.utils.sha256_file, re-exported here
 
 
 def settings_key(settings: dict) -> str:
