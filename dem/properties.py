@@ -1,12 +1,6 @@
 """Material properties of a scene and of a run: the shear-wave speed estimate and E.
 
-Examples
---------
->>> import pandas as pd
->>> h = pd.DataFrame({"strain": [0, 1e-3, 2e-3, 3e-3, 4e-3],
-...                   "stress": [0, 1e7, 2e7, 3e7, 1e7]})
->>> round(young_modulus(h, 0.2, 1.0) / 1e9, 6)
-10.0
+See :func:`estimate_vs` and :func:`young_modulus` (each with its example).
 """
 
 from __future__ import annotations
