@@ -40,7 +40,7 @@ import pandas as pd
 from aekit.catalogue import COLUMNS, Catalogue, default_energy_kind, make_catalogue
 from aekit.errors import ParameterError
 from aekit.hits import _kernels as K
-from aekit.hits.features import (EU, db_reference_for, next_pow2, parse_threshold, parse_time,
+from aekit.hits.features import (EU, db_reference_for, parse_threshold, parse_time,
                                  spectral_rows, to_float, to_int)
 
 __all__ = ["HitDetector", "detect", "HIT_COLUMNS"]
@@ -686,7 +686,10 @@ class HitDetector:
         lens = oi[:, K.OI_LAST] - first + 1
         if self.spectrum_window is not None:
             lens = np.minimum(lens, self.spectrum_window)
-        nffts = np.array([next_pow2(m) for m in lens.tolist()], dtype=np.int64)
+        # next_pow2 of every length at once: 2**bit_length(m - 1), the exponent of frexp (exact
+        # for lengths below 2**53)
+        nffts = np.left_shift(np.int64(1), np.frexp((lens - 1).astype(np.float64))[1]
+                              .astype(np.int64))
         tb = self._tb[self._tb_head:self._tb_head + self._tb_len]
         for nfft in np.unique(nffts).tolist():
             idx = np.nonzero(nffts == nfft)[0]
