@@ -121,3 +121,77 @@ def test_streaming_feed_equals_detect():
     got += det.flush().energy.tolist()
     want = detect(Trace(x, sampling_rate=FS, units="V", start_index=3), 1.0, hdt="40us")
     assert got == want.energy.tolist()
+
+
+def lane_arrays(values, first_index, mask=False):
+    """The 32 per-lane sums themselves (not their total), sample by sample in index order."""
+    s2 = [0.0] * LANES
+    s1 = [0.0] * LANES
+    for i, v in enumerate(values):
+        v = float(v)
+        if mask and not math.isfinite(v):
+            v = 0.0
+        ln = (first_index + i) % LANES
+        s2[ln] += v * v
+        s1[ln] += abs(v)
+    return s2, s1
+
+
+@pytest.mark.parametrize("dtype", ["float64", "float32", "int16"])
+@pytest.mark.parametrize("mask", [False, True])
+def test_lane_sums_kernel_over_ranges_matches_the_rule_lane_by_lane(dtype, mask):
+    """``_kernels.lane_sums`` (whole groups of 32 taken four at a time, then one at a time, then
+    the ragged ends) over ranges of every size class, starting anywhere on the lane counter, and
+    added range after range into the same lanes, gives each lane's sum in index order."""
+    from aekit.hits import _kernels as K
+
+    rng = np.random.default_rng(len(dtype) + 10 * mask)
+    n = 5000
+    x = rng.standard_normal(n) * 3.0
+    if dtype == "int16":
+        x = np.round(x * 100).astype(np.int16)
+    else:
+        x = x.astype(dtype)
+        if mask:
+            x[rng.choice(n, 25, replace=False)] = np.nan
+            x[rng.choice(n, 5, replace=False)] = -np.inf
+    for g0 in (0, 5, 31, 1_000_001):
+        # consecutive ranges of 0 .. 700 samples (0, part of one group, 1-3 groups, 4+ groups)
+        cuts = [0]
+        while cuts[-1] < n:
+            cuts.append(min(n, cuts[-1] + int(rng.choice([0, 1, 17, 32, 45, 96, 127, 128, 129,
+                                                          300, 700]))))
+        acc2 = np.zeros(K.LANES)
+        acc1 = np.zeros(K.LANES)
+        for a, b in zip(cuts[:-1], cuts[1:]):
+            K.lane_sums(x, a, b, g0, acc2, acc1, mask)
+        want2, want1 = lane_arrays(x, g0, mask)
+        assert acc2.tolist() == want2, g0
+        assert acc1.tolist() == want1, g0
+
+
+def test_long_units_follow_the_lane_rule_bit_for_bit():
+    """With a long HDT the in-hit units are 384 samples (12 groups of 32, three passes of four
+    groups): energies and signal strengths still follow the lane rule exactly, for any chunking."""
+    rng = np.random.default_rng(21)
+    n = 60_000
+    t = np.arange(n)
+    x = rng.standard_normal(n) * 0.2
+    for s in (1_000, 9_000, 30_000, 41_000):
+        m = int(rng.integers(3_000, 9_000))
+        x[s:s + m] += 3.0 * np.sin(t[:m] / 3.3) * np.exp(-t[:m] / m)
+    x = x.astype(np.float32)
+    kw = dict(hdt="400us", pdt="50us", hlt="100us")
+    ref = naive_detect(x, 1.0, fs=FS, hdt=400, pdt=50, hlt=100, start_index=13)
+    tr = Trace(x, sampling_rate=FS, units="V", start_index=13)
+    for chunk in (1 << 22, 4_099, 1_000):
+        cat = detect(tr, 1.0, chunk_size=chunk, spectra=False, **kw)
+        assert cat.step.tolist() == [r["step"] for r in ref]
+        assert len(cat) >= 4
+        for k in range(len(cat)):
+            f = int(cat.step.iloc[k]) - 13
+            m = int(round(float(cat.duration.iloc[k]) * FS)) + 1
+            assert m > 2_000
+            s2, s1 = lane_rule(x[f:f + m], 13 + f)
+            assert float(cat.energy.iloc[k]) == s2 / FS * (1.0 / EU), (chunk, k)
+            assert float(cat.signal_strength.iloc[k]) == s1 / FS, (chunk, k)
