@@ -270,8 +270,12 @@ def spectra_accuracy(windows=(256, 1024, 4096), dense_n=int(2.5e6)) -> dict:
         hw = rec.hits.reset_index(drop=True)
         setup = dict(pdt="100us", hdt="200us", hlt="200us")
         rows = []
+        dta_hits, dta_det = [], []
         for k, tr in enumerate(rec.waveforms):
             ref = detect(tr, "25dB", **setup).iloc[0]
+            f0 = int(ref.step) - tr.stats.start_index
+            m0 = int(round(float(ref.duration) * tr.stats.sampling_rate)) + 1
+            dta_hits.append(tr.data[f0:f0 + m0].astype(np.float64) * tr.stats.calib)
             r = {"hit": k, "samples": int(round(float(ref.duration) * tr.stats.sampling_rate)) + 1,
                  "hw_frq_c": float(hw.frequency_centroid[k]),
                  "hw_p_frq": float(hw.frequency_peak[k]),
@@ -280,15 +284,25 @@ def spectra_accuracy(windows=(256, 1024, 4096), dense_n=int(2.5e6)) -> dict:
                 c = detect(tr, "25dB", spectrum_window=f"{w} samples", **setup).iloc[0]
                 r[f"w{w}_fc"] = float(c.frequency_centroid)
                 r[f"w{w}_fp"] = float(c.frequency_peak)
+            dta_det.append(r)
             rows.append(r)
         out["dta"] = rows
+        fs_dta = rec.waveforms[0].stats.sampling_rate
+        out["estimators_dta"] = estimator_errors(
+            dta_hits, fs_dta, {w: ([r[f"w{w}_fp"] for r in dta_det],
+                                   [r[f"w{w}_fc"] for r in dta_det]) for w in windows})
     x = make_dense(dense_n)
     tr = Trace(x, sampling_rate=5e5, units="V")
     kw = dict(pdt="200us", hdt="800us", hlt="1000us", max_duration="100ms")
     ref = detect(tr, "50dB", **kw)
     dense = {"hits": len(ref)}
+    f0 = ref.step.to_numpy(np.int64)
+    m0 = np.round(ref.duration.to_numpy() * 5e5).astype(np.int64) + 1
+    dense_hits = [x[a:a + m].astype(np.float64) for a, m in zip(f0, m0)]
+    det_w = {}
     for w in windows:
         c = detect(tr, "50dB", spectrum_window=f"{w} samples", **kw)
+        det_w[w] = (c.frequency_peak.to_numpy(float), c.frequency_centroid.to_numpy(float))
         e = {}
         for col in ("frequency_peak", "frequency_centroid"):
             a, b = c[col].to_numpy(float), ref[col].to_numpy(float)
@@ -296,7 +310,81 @@ def spectra_accuracy(windows=(256, 1024, 4096), dense_n=int(2.5e6)) -> dict:
             e[col] = {"median": float(np.median(rel)), "max": float(rel.max())}
         dense[w] = e
     out["dense"] = dense
+    out["estimators_dense"] = estimator_errors(dense_hits, 5e5, det_w)
     return out
+
+
+#: Bounded spectrum estimators compared at equal FFT work (numpy, not in the detector):
+#: ``(segments K, segment length L)``; K = 1 is the detector's ``spectrum_window=L`` (the first
+#: L samples), K > 1 a Welch average of K segments of L samples spread evenly over the hit.
+ESTIMATORS = ((1, 256), (1, 1024), (2, 512), (4, 256), (8, 128), (1, 4096), (4, 1024),
+              (16, 256))
+
+
+def _power(w: np.ndarray, fs: float, k: int, seg: int) -> tuple[np.ndarray, float]:
+    """Power spectrum and bin width of the estimator ``(k, seg)`` on the hit samples ``w``:
+    the exact one (FFT of the hit minus its mean, zero-padded to 2^j) where the hit is at most
+    ``seg`` samples; else the mean of ``|X|^2`` over ``m = min(k, ceil(n / seg))`` segments of
+    ``seg`` samples starting at ``round(i (n - seg) / (m - 1))`` (each minus its own mean,
+    rectangular window, as the exact FFT), or the first ``seg`` samples when ``m = 1``."""
+    from aekit.hits.features import next_pow2
+
+    n = w.size
+    if n <= seg:
+        parts = [w]
+    else:
+        m = min(k, -(-n // seg))
+        starts = [0] if m == 1 else [int(np.floor(i * (n - seg) / (m - 1) + 0.5))
+                                      for i in range(m)]
+        parts = [w[s:s + seg] for s in starts]
+    nfft = next_pow2(parts[0].size)
+    p = sum(np.abs(np.fft.rfft(q - q.mean(), nfft)) ** 2 for q in parts) / len(parts)
+    return p, fs / nfft
+
+
+def _features(p: np.ndarray, df: float, fs: float, bands: int = 4):
+    """Peak (first maximum), magnitude-weighted centroid, and partial powers: percent of the
+    power in ``bands`` equal bands of [0, fs/2] (a bin goes to the band holding its frequency)."""
+    mag = np.sqrt(p)
+    k = np.arange(p.size)
+    f = k * df
+    band = np.minimum((f / (fs / 2) * bands).astype(int), bands - 1)
+    pp = np.array([p[band == b].sum() for b in range(bands)]) / p.sum() * 100.0
+    return float(np.argmax(mag) * df), float((mag * k).sum() / mag.sum() * df), pp
+
+
+def estimator_errors(hits: list, fs: float, detector: dict) -> dict:
+    """|relative error| (median / max over hits) of peak and centroid frequency, and the
+    absolute error of the partial powers (percentage points, median / max over hits and bands),
+    of each bounded estimator (:data:`ESTIMATORS`) against the exact FFT of the whole hit.
+    ``detector``: ``{W: (peaks, centroids)}`` of the detector's ``spectrum_window=W`` on the same
+    hits; the numpy first-``W`` estimate must equal it (a check of this reference code: exit 1
+    otherwise)."""
+    exact = [_features(*_power(w, fs, 1, w.size), fs) for w in hits]
+    fp0 = np.array([e[0] for e in exact])
+    fc0 = np.array([e[1] for e in exact])
+    pp0 = np.array([e[2] for e in exact])
+    keep = np.array([w.size > 2 for w in hits])       # a 2-sample hit has no spectrum to speak of
+    res = {}
+    for k, seg in ESTIMATORS:
+        est = [_features(*_power(w, fs, k, seg), fs) for w in hits]
+        fp = np.array([e[0] for e in est])
+        fc = np.array([e[1] for e in est])
+        pp = np.array([e[2] for e in est])
+        if k == 1 and seg in detector:
+            dfp, dfc = (np.asarray(v, float) for v in detector[seg])
+            if not (np.allclose(dfp, fp, rtol=1e-9) and np.allclose(dfc, fc, rtol=1e-9)):
+                print(f"reference estimator disagrees with spectrum_window={seg}", file=sys.stderr)
+                sys.exit(1)
+        rp = np.abs(fp - fp0)[keep] / fp0[keep]
+        rc = np.abs(fc - fc0)[keep] / fc0[keep]
+        ap = np.abs(pp - pp0)[keep]
+        longer = int(np.sum([w.size > seg for w in hits]))
+        res[f"{k}x{seg}"] = {"fft_samples": k * seg, "hits_longer": longer,
+                             "peak": [float(np.median(rp)), float(rp.max())],
+                             "centroid": [float(np.median(rc)), float(rc.max())],
+                             "partial_pp": [float(np.median(ap)), float(ap.max())]}
+    return res
 
 
 def _report_spectra(res: dict) -> None:
@@ -314,6 +402,17 @@ def _report_spectra(res: dict) -> None:
                   f"{r['exact_fp'] / 1e3:6.0f} {fp}")
     else:
         print(f"DTA: {d.get('dta')}")
+    for key, name in (("estimators_dta", "DTA hits"), ("estimators_dense", "dense")):
+        if key not in d:
+            continue
+        print(f"{name}: bounded estimators against the exact FFT of the hit (K x L: K segments "
+              "of L samples; 1 x L = spectrum_window L); median / max")
+        print(f"  {'K x L':8s} {'FFT samples':>11s} {'hits > L':>8s} {'peak rel':>15s} "
+              f"{'centroid rel':>15s} {'partial powers, pp':>19s}")
+        for lab, e in d[key].items():
+            print(f"  {lab:8s} {e['fft_samples']:11d} {e['hits_longer']:8d} "
+                  f"{e['peak'][0]:7.3g} {e['peak'][1]:7.3g} {e['centroid'][0]:7.3g} "
+                  f"{e['centroid'][1]:7.3g} {e['partial_pp'][0]:9.3g} {e['partial_pp'][1]:9.3g}")
     dn = d["dense"]
     print(f"dense bearing-like, {dn['hits']} hits: |relative error| median / max")
     for w, e in dn.items():
