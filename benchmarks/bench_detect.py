@@ -16,7 +16,8 @@ time with ``--wall``; with 2 threads the CPU time adds both threads.
    vallenae 0.14's feature functions on the same hits (all in the interleaved loop).
 2. Dense: a real-like bearing signal (500 kHz carrier band of narrow-band noise, amplitude
    modulated at the shaft rate, plus impacts) where hits cover > 50 % of the samples: aekit with
-   all features (exact spectra, spectra on a 4096-sample window) and without spectra, one core.
+   all features (exact spectra, spectra on a 4096- and a 1024-sample window) and without
+   spectra, one core; each case against issue 14's target (4x ``np.max``, same run).
 3. Many short traces: a Stream of 1 ms records (the per-call and per-trace cost); ns per sample
    and per trace, and the fixed cost of one ``detect`` call on 100 samples.
 4. Streaming cost: ``HitDetector.feed`` in chunks of 1, 64 and 4096 samples inside one long hit:
@@ -26,7 +27,10 @@ time with ``--wall``; with 2 threads the CPU time adds both threads.
    chunk (``readinto`` one reused 4 Mi-sample buffer); peak RSS from ``resource.getrusage``.
 6. Spectra on a bounded window (``--parts spectra``, not timed): peak and centroid frequency
    with ``spectrum_window`` = 256, 1024, 4096 samples against the exact FFT of the hit, on the
-   real AEwin DTA hits (beside the hardware's FRQ-C / P-FRQ) and on the dense signal.
+   real AEwin DTA hits (beside the hardware's FRQ-C / P-FRQ) and on the dense signal; and the
+   bounded estimators of :data:`ESTIMATORS` at equal FFT work (the first window against Welch
+   averages of segments spread over the hit; peak, centroid and partial powers), in numpy, the
+   first-window one checked against the detector.
 
 ``--parts`` picks the tables (default: 1-4; 5 unless ``--no-memory``/``--quick``/``--smoke``).
 """
@@ -594,9 +598,16 @@ def _report_dense(res: dict) -> None:
     print(f"\n2. dense: {d['n']:.3g} samples at {d['fs'] / 1e3:g} kHz, {d['hits']} hits covering "
           f"{100 * d['cover']:.0f} % of the samples")
     mx = t["np.max float32"]
-    print(f"{'case':48s} {'median s':>10s} {'ns/sample':>10s} {'x np.max':>9s}")
+    print(f"{'case':48s} {'median s':>10s} {'ns/sample':>10s} {'x np.max':>9s} "
+          f"{'4x target':>10s}")
     for k, v in t.items():
-        print(f"{k:48s} {v:10.4f} {1e9 * v / d['n']:10.2f} {v / mx:9.2f}")
+        verdict = "-" if k.startswith("np.max") else ("met" if v <= 4 * mx else "not met")
+        print(f"{k:48s} {v:10.4f} {1e9 * v / d['n']:10.2f} {v / mx:9.2f} {verdict:>10s}")
+    met = [k for k, v in t.items() if not k.startswith("np.max") and "spectra on" in k
+           and v <= 4 * mx]
+    print("issue 14's target (all features, spectra included, within 4x np.max on one core): "
+          + ("met with " + " and with ".join(k.split(", ")[-1] for k in met) if met
+             else "not met in this run"))
 
 
 def _report_short(res: dict) -> None:
