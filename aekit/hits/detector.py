@@ -145,14 +145,16 @@ class HitDetector:
         Compute frequency_peak / frequency_centroid (one FFT per hit, of the hit minus its mean);
         ``False`` leaves NaN.
     spectrum_window : float, str or None
-        Spectra from at most this much of each hit, from its first crossing (``"4096 samples"``,
+        Spectra from at most this much of each hit, from its first crossing (``"1024 samples"``,
         ``"1ms"``); ``None`` (default): the whole hit. A bound keeps the cost per hit and the
         samples kept of an open hit bounded on dense signals, as AEwin's FFT features come from
-        the fixed-length waveform record. The default stays the exact whole-hit spectrum: a
-        window measures the start of a hit, and where the spectrum changes along the hit the
-        features change with it (33 % in peak frequency on a dense bearing-like signal at 4096
-        samples; ``docs/accuracy.md`` §1.3-1.4 give the errors, on real Vallen and AEwin hits
-        too).
+        the fixed-length waveform record; with ``"1024 samples"`` detection with all features
+        stays within 4x ``np.max`` on one core on a dense signal (``docs/performance.md``). The
+        default stays the exact whole-hit spectrum: a window of ``W`` samples resolves only
+        ``fs / W`` and sees only the start of the hit, so a narrow line that the whole hit
+        resolves can drown in a broad band (33 % in peak frequency on a dense bearing-like
+        signal at 1024-4096 samples; ``docs/accuracy.md`` §1.3-1.4 and its block "Hit detector
+        spectra within 4x np.max" give the errors, on real Vallen and AEwin hits too).
     full_scale : float or None
         Largest magnitude the ADC can record, in the raw units of the samples (before ``calib``);
         a hit with a sample at or beyond it is flagged in the ``saturated`` column (clipped).
