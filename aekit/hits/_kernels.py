@@ -403,9 +403,6 @@ def process_chunk(x, xk, isint, kmask, hik, infk, flags, B, g0, start, par, hi, 
                     j = stop if stop <= e else e
                     continue
                 if j >= slow_end:
-                    # a unit may run past the end of its scan block: the block flags only let
-                    # quiet blocks be skipped unread, and the unit's own reductions see every
-                    # sample (clipped at the block, a 384-sample unit left 128-sample ones)
                     e2 = min(j + unit, e)
                     mx, cnt = unit_stats(x, xk, isint, kmask, hik, hi, j, e2, prev_above)
                     if mx < hik:
