@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from aekit._numba import get_threads, max_threads, set_chunksize, set_threads
+from aekit._numba import get_threads, max_threads, set_threads
 from aekit.errors import ParameterError, SimulationError
 from dem import recorders as _recorders
 from dem import state as _state
@@ -172,7 +172,7 @@ class Simulation:
     """
 
     #: scenes with fewer particles than this run the kernel on one numba thread
-    parallel_min_particles = 4000
+    parallel_min_particles = 1000
     #: specimens with at least this many particles are kept in :func:`dem.state.spatial_order`
     #: (smaller ones fit in cache in any order and keep the user's numbering in the state)
     sort_min_particles = 2000
@@ -375,19 +375,12 @@ class Simulation:
         if use != old:
             set_threads(use)
         st = self.state
-        # threads take the work blocks one at a time (dynamic) rather than one contiguous half
-        # each: bonded, touching and skin-only pairs cost very differently, so equal counts are
-        # not equal work (2 threads on the paper specimen: 3.2e7 against 2.9e7 particle-steps/s
-        # with the static split, docs/performance.md). Each block writes only its own slots, so
-        # the results do not depend on which thread runs which block.
-        old_chunk = set_chunksize(1 if use > 1 else 0)
         t0 = _time.perf_counter()
         try:
             out = K.run_chunk(nsteps, self.dt, st.skin, stop, st.particles, st.contacts,
                               st.walls, st.blocks, st.laws, st.clock, bufs["history"],
-                              bufs["cracks"], bufs["sensors"], bufs["mtm"])
+                              bufs["cracks"], bufs["sensors"], bufs["mtm"], K.new_sync(), use)
         finally:
-            set_chunksize(old_chunk)
             if use != old:
                 set_threads(old)
         if self.auto_threads is not None and self.n >= self.parallel_min_particles:

@@ -1,0 +1,141 @@
+"""Atomic operations on int64 arrays for kernels whose threads share one parallel region.
+
+The step loop (:mod:`dem._kernels.integrate`) runs many steps inside one ``prange`` region: the
+threads hand out work blocks and wait for each other with these, instead of a fork and a join
+of the threading layer twice per step (each a sleep and a wake-up of the other threads: on a
+virtual machine 10-300 us, as long as a quarter of a step, docs/performance.md).
+
+All operations are sequentially consistent (LLVM ``seq_cst``): a thread that sees a counter
+reach its target also sees every store made before the increments that brought it there.
+"""
+
+from __future__ import annotations
+
+import platform
+
+from llvmlite import ir
+from numba import types
+from numba.core import cgutils
+from numba.core.extending import intrinsic
+
+from aekit._numba import njit
+
+__all__ = ["atomic_load", "atomic_store", "atomic_add", "atomic_cas", "spin_pause",
+           "os_yield", "wait_at_least"]
+
+_X86 = platform.machine().lower() in ("x86_64", "amd64", "i386", "i686")
+
+
+def _ptr(context, builder, aryty, ary, idx):
+    arr = context.make_array(aryty)(context, builder, ary)
+    return cgutils.get_item_pointer(context, builder, aryty, arr, [idx])
+
+
+def _check(arr, idx):
+    return (isinstance(arr, types.Array) and arr.dtype == types.int64 and arr.ndim == 1
+            and isinstance(idx, types.Integer))
+
+
+@intrinsic
+def atomic_load(typingctx, arr, idx):
+    """``arr[idx]`` read atomically (int64, 1-D, C-contiguous)."""
+    if not _check(arr, idx):
+        return None
+
+    def codegen(context, builder, sig, args):
+        ptr = _ptr(context, builder, sig.args[0], args[0],
+                   context.cast(builder, args[1], sig.args[1], types.intp))
+        return builder.load_atomic(ptr, "seq_cst", 8)
+
+    return types.int64(arr, idx), codegen
+
+
+@intrinsic
+def atomic_store(typingctx, arr, idx, val):
+    """``arr[idx] = val`` atomically."""
+    if not _check(arr, idx) or not isinstance(val, types.Integer):
+        return None
+
+    def codegen(context, builder, sig, args):
+        ptr = _ptr(context, builder, sig.args[0], args[0],
+                   context.cast(builder, args[1], sig.args[1], types.intp))
+        v = context.cast(builder, args[2], sig.args[2], types.int64)
+        builder.store_atomic(v, ptr, "seq_cst", 8)
+        return context.get_dummy_value()
+
+    return types.none(arr, idx, val), codegen
+
+
+@intrinsic
+def atomic_add(typingctx, arr, idx, val):
+    """``arr[idx] += val`` atomically; returns the old value."""
+    if not _check(arr, idx) or not isinstance(val, types.Integer):
+        return None
+
+    def codegen(context, builder, sig, args):
+        ptr = _ptr(context, builder, sig.args[0], args[0],
+                   context.cast(builder, args[1], sig.args[1], types.intp))
+        v = context.cast(builder, args[2], sig.args[2], types.int64)
+        return builder.atomic_rmw("add", ptr, v, "seq_cst")
+
+    return types.int64(arr, idx, val), codegen
+
+
+@intrinsic
+def atomic_cas(typingctx, arr, idx, old, new):
+    """If ``arr[idx] == old`` set it to ``new``, atomically; returns whether it did."""
+    if (not _check(arr, idx) or not isinstance(old, types.Integer)
+            or not isinstance(new, types.Integer)):
+        return None
+
+    def codegen(context, builder, sig, args):
+        ptr = _ptr(context, builder, sig.args[0], args[0],
+                   context.cast(builder, args[1], sig.args[1], types.intp))
+        o = context.cast(builder, args[2], sig.args[2], types.int64)
+        n = context.cast(builder, args[3], sig.args[3], types.int64)
+        res = builder.cmpxchg(ptr, o, n, "seq_cst", "seq_cst")
+        return builder.extract_value(res, 1)
+
+    return types.boolean(arr, idx, old, new), codegen
+
+
+@intrinsic
+def spin_pause(typingctx):
+    """The CPU's spin-wait hint (x86 ``pause``; nothing elsewhere)."""
+
+    def codegen(context, builder, sig, args):
+        if _X86:
+            fn = cgutils.get_or_insert_function(
+                builder.module, ir.FunctionType(ir.VoidType(), []), "llvm.x86.sse2.pause")
+            builder.call(fn, [])
+        return context.get_dummy_value()
+
+    return types.none(), codegen
+
+
+@intrinsic
+def os_yield(typingctx):
+    """Give the core to another runnable thread (POSIX ``sched_yield``)."""
+
+    def codegen(context, builder, sig, args):
+        fn = cgutils.get_or_insert_function(
+            builder.module, ir.FunctionType(ir.IntType(32), []), "sched_yield")
+        builder.call(fn, [])
+        return context.get_dummy_value()
+
+    return types.none(), codegen
+
+
+@njit(inline="always")
+def wait_at_least(arr, idx, target, spins):
+    """Wait until ``arr[idx] >= target``: spin ``spins`` times, then yield the core between
+    looks (so that a thread waiting on a busy machine does not take the time slice of the one
+    it waits for)."""
+    n = 0
+    while atomic_load(arr, idx) < target:
+        if n < spins:
+            spin_pause()
+            n += 1
+        else:
+            os_yield()
+
