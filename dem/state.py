@@ -230,12 +230,15 @@ def build_state(scene: Scene, particles: ParticleSet, skin: float | None = None,
 
 
 def _gather_slots(cptr: np.ndarray, cidx: np.ndarray, n: int) -> dict:
-    """``gslot``/``gbuf`` of :class:`~dem._kernels.state.Contacts`: entry e of the particles'
-    ``cidx`` lists goes to slot e, so particle p's contributions fill slots
-    ``cptr[p]:cptr[p+1]`` in its ``cidx`` order (no padding: 2 m slots in all)."""
+    """``gslot``/``gbuf`` of :class:`~dem._kernels.state.Contacts`: entry e of particle p's
+    ``cidx`` list goes to slot ``p * S + (e - cptr[p])``, S the longest list."""
+    cnt = np.diff(cptr)
+    s = max(1, int(cnt.max()) if n else 1)
+    owner = np.repeat(np.arange(n, dtype=np.int64), cnt)
+    slot = owner * s + (np.arange(cidx.size, dtype=np.int64) - cptr[owner])
     gslot = np.zeros((cidx.size // 2, 2), np.uint32)
-    gslot[cidx >> 1, cidx & 1] = np.arange(cidx.size, dtype=np.uint32)
-    return {"gslot": gslot, "gbuf": np.zeros((max(cidx.size, 1), 3))}
+    gslot[cidx >> 1, cidx & 1] = slot
+    return {"gslot": gslot, "gbuf": np.zeros((n * s, 3))}
 
 
 def refresh_topology(state: State) -> None:

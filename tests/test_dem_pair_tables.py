@@ -49,7 +49,8 @@ def test_pair_constants_match_the_law(sim):
 def test_force_slots_hold_the_gather_in_pair_order(sim):
     con = sim.state.contacts
     n = sim.n
-    assert con.gbuf.shape[0] == 2 * con.pi.shape[0] == con.cptr[n]  # one slot per entry
+    s = con.gbuf.shape[0] // n
+    assert s == int(np.diff(con.cptr).max())
     fx = np.zeros(n)
     fy = np.zeros(n)
     mm = np.zeros(n)
@@ -68,10 +69,10 @@ def test_force_slots_hold_the_gather_in_pair_order(sim):
                 gy -= con.pf[k, 1]
                 gm += con.pf[k, 2]
         sx = sy = sm = 0.0
-        for g in range(con.cptr[p], con.cptr[p + 1]):  # the slots, summed as the step does
-            sx += con.gbuf[g, 0]
-            sy += con.gbuf[g, 1]
-            sm += con.gbuf[g, 2]
+        for e in range(s):  # the slots, summed as the step sums them
+            sx += con.gbuf[p * s + e, 0]
+            sy += con.gbuf[p * s + e, 1]
+            sm += con.gbuf[p * s + e, 2]
         fx[p], fy[p], mm[p] = gx, gy, gm
         assert (sx, sy, sm) == (gx, gy, gm), p  # bit for bit
     assert np.abs(fx).max() > 0 and math.isfinite(float(np.abs(mm).max()))

@@ -126,7 +126,7 @@ def _particles_block(b, dt, yb, yt, kw, alpha, part, con, walls, blocks):
     pc = part.pc
     xref = part.xref
     gbuf = con.gbuf
-    cptr = con.cptr
+    nslot = gbuf.shape[0] // max(ps.shape[0], 1)
     wflag = walls.wflag
     wf = walls.wf
     qblk = blocks.qblk
@@ -137,9 +137,12 @@ def _particles_block(b, dt, yb, yt, kw, alpha, part, con, walls, blocks):
         fx = 0.0
         fy = 0.0
         mm = 0.0
-        # the particle's contributions in increasing pair index (its cidx order, slots
-        # cptr[p]:cptr[p+1]): the same sums as a gather through cidx
-        for g in range(cptr[p], cptr[p + np.uint64(1)]):
+        # the particle's contributions in increasing pair index (its cidx order): the same
+        # sums as a gather through cidx; unused slots add 0.0, which changes no sum (a sum
+        # that starts at +0.0 is never -0.0)
+        g0 = p * np.uint64(nslot)
+        for e in range(nslot):
+            g = g0 + np.uint64(e)
             fx += gbuf[g, 0]
             fy += gbuf[g, 1]
             mm += gbuf[g, 2]

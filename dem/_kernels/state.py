@@ -23,9 +23,9 @@ Particles = namedtuple("Particles", ["ps", "pc", "xref", "order"])
 #: the spring state (see contacts.py), ``pf`` the forces of the last step, ``broke`` the
 #: failure mode of a bond that broke in this step; ``cptr``/``cidx`` the particle -> pair map
 #: (entries ``2 k + side``, :func:`dem._kernels.grid.particle_csr`); ``pk`` (m, NPK) the
-#: per-pair constants of the contact laws (contacts.py); ``gbuf`` (2 m, 3) the particles'
-#: force contributions (x, y, moment), particle p's in slots ``cptr[p]:cptr[p+1]`` in its
-#: ``cidx`` order, and ``gslot`` (m, 2) uint32 the slots of pair k's contributions to i
+#: per-pair constants of the contact laws (contacts.py); ``gbuf`` (n S, 3) each particle's
+#: force contributions (x, y, moment) in ``S`` fixed slots, in its ``cidx`` order (unused
+#: slots stay 0.0), and ``gslot`` (m, 2) uint32 the slots of pair k's contributions to i
 #: and to j. ``pk``, ``gslot`` and ``gbuf`` are derived whenever the pair list is built
 #: (:func:`dem.state.refresh_topology`).
 Contacts = namedtuple("Contacts", ["keys", "pi", "pj", "kind", "jset", "bonded", "cs", "pf",
