@@ -3,6 +3,11 @@
 Every kernel in aekit and dem is compiled with :data:`njit` from this module, so caching and
 flags are set once. ``fastmath`` is deliberately off: it would let LLVM assume there are no NaNs or
 infinities, and the detectors and the DEM check for exactly those.
+
+A kernel that allocates nothing may pass ``_nrt=False`` (numba's own option): it is then
+compiled without reference counting of its arrays, which numba otherwise emits (atomic
+increments and decrements) wherever an array is passed to an inlined function inside a loop.
+The DEM's block kernels do (dem/_kernels/integrate.py).
 """
 
 from __future__ import annotations
@@ -19,8 +24,7 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 import numba  # noqa: E402
 
-__all__ = ["njit", "pnjit", "prange", "set_threads", "get_threads", "max_threads",
-           "set_chunksize"]
+__all__ = ["njit", "pnjit", "prange", "set_threads", "get_threads", "max_threads"]
 
 _FLAGS = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 
@@ -114,10 +118,3 @@ def max_threads() -> int:
 def get_threads() -> int:
     """Number of threads numba's parallel loops use now."""
     return numba.get_num_threads()
-
-
-def set_chunksize(n: int) -> int:
-    """Set how many iterations of a ``prange`` loop a thread takes at a time (0: numba's static
-    split into one contiguous part per thread); return the previous value. Thread-local: it
-    applies to the parallel loops launched from the calling thread."""
-    return int(numba.set_parallel_chunksize(int(n)))

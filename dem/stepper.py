@@ -171,7 +171,8 @@ class Simulation:
         What this run records (only what the scene asked for).
     """
 
-    #: scenes with fewer particles than this run the kernel on one numba thread
+    #: scenes with fewer particles than this run the kernel on one numba thread (below it a
+    #: step has too few work blocks to share; docs/performance.md, "One parallel region")
     parallel_min_particles = 1000
     #: specimens with at least this many particles are kept in :func:`dem.state.spatial_order`
     #: (smaller ones fit in cache in any order and keep the user's numbering in the state)
@@ -362,7 +363,7 @@ class Simulation:
     # ------------------------------------------------------------------ stepping
     def _threads_now(self) -> int:
         if self.n < self.parallel_min_particles:
-            return 1  # small scenes: per-step parallel regions cost more than they save
+            return 1  # small scenes: too few work blocks per step to share
         if self.auto_threads is not None:
             return self.auto_threads.choose()
         return int(self.threads)

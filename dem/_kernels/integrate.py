@@ -3,15 +3,27 @@
 
 One call runs up to ``nsteps`` steps and returns early with a code when Python has to act
 (neighbour-list rebuild, new cracks for the MTM clustering, a stop rule, a blow-up).
-Parallel phases write only to their own pair / particle / block slots, and the per-particle
-gather walks a fixed CSR map, so results do not depend on the number of threads.
 
-The state comes in as the named groups of :mod:`dem._kernels.state`; the body reads the arrays
-it needs into locals once per call. ``run_chunk`` is longer than the house limit of 120 lines
-(a kernel exception): its two ``prange`` phases stay in the one function whose parfor lowering
-the speed figures of docs/performance.md were measured on (moving a ``prange`` loop into an
-inlined callee changes how numba lowers it); the serial phase C is split into the recorders'
-kernels and ``_platens``.
+Threads: the whole call is one ``prange`` region with one iteration per thread
+(:func:`_thread_main`). Each step has three phases: A, pair forces, and B, the particle update,
+are cut into work blocks (``blocks.pblk``, ``blocks.qblk``) that the threads claim one at a time
+from a shared counter (:func:`_claim`: the first thread from the front of the list, the second
+from the back, so each keeps about the same half of the specimen in its cache from step to
+step, while the split follows the work); C, the serial bookkeeping and recorders
+(:func:`_serial_phase`), runs on whichever thread claims it. Between phases the threads wait
+for the phase's done-counter (:mod:`dem._kernels.sync`: spin, then yield the core). This
+replaced two ``prange`` regions per step, whose fork and join put the other thread to sleep and
+woke it twice per step (docs/performance.md, "One parallel region per call").
+
+Every block writes only its own pair / particle / block slots, and the per-particle gather walks
+a fixed CSR map, so results do not depend on the number of threads, nor on which thread ran a
+block. A thread that arrives late (the threading layer may run the iterations one after
+another, or the OS may hold one back) finds its step's blocks taken and catches up, so the
+region always finishes.
+
+The block kernels and :func:`_thread_main` are compiled without numba's reference counting
+(``_nrt=False``; they allocate nothing): counting every array passed to the inlined contact
+law, atomically, on cache lines both threads write, cost more than the law itself.
 """
 
 from __future__ import annotations
