@@ -36,8 +36,9 @@ __all__ = ["save", "load", "VERSION", "read_meta"]
 #: checkpoint format version (1: the engine.py layout before the parts redesign; 2: before the
 #: particles' input order, ``state.particles.order``, issue 15; 3: before the per-pair law
 #: constants and force slots ``state.contacts.pk/gslot/gbuf`` and the smooth joints' installed
-#: side ``cs[:, 5]``, issue 15; none readable: the format is an exact snapshot of the state)
-VERSION = 4
+#: side ``cs[:, 5]``, issue 15; 4: before the pair forces were kept only in the force slots,
+#: no ``contacts.pf``; none readable: the format is an exact snapshot of the state)
+VERSION = 5
 _GROUPS = {"particles": Particles, "contacts": Contacts, "walls": Walls, "blocks": Blocks,
            "laws": Laws, "clock": Clock}
 

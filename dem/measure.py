@@ -17,7 +17,7 @@ import numpy as np
 
 from dem._kernels import contacts as C
 from dem.scene import Scene
-from dem.state import State
+from dem.state import State, pair_forces
 
 __all__ = ["contact_forces", "energy"]
 
@@ -25,13 +25,14 @@ __all__ = ["contact_forces", "energy"]
 def contact_forces(state: State) -> np.ndarray:
     """Net contact force (x, y) and moment on every particle from the last step (n, 3)."""
     con = state.contacts
+    pf = pair_forces(con)
     out = np.zeros((state.n, 3))
-    np.add.at(out[:, 0], con.pj, con.pf[:, 0])
-    np.add.at(out[:, 1], con.pj, con.pf[:, 1])
-    np.add.at(out[:, 0], con.pi, -con.pf[:, 0])
-    np.add.at(out[:, 1], con.pi, -con.pf[:, 1])
-    np.add.at(out[:, 2], con.pi, con.pf[:, 2])
-    np.add.at(out[:, 2], con.pj, con.pf[:, 3])
+    np.add.at(out[:, 0], con.pj, pf[:, 0])
+    np.add.at(out[:, 1], con.pj, pf[:, 1])
+    np.add.at(out[:, 0], con.pi, -pf[:, 0])
+    np.add.at(out[:, 1], con.pi, -pf[:, 1])
+    np.add.at(out[:, 2], con.pi, pf[:, 2])
+    np.add.at(out[:, 2], con.pj, pf[:, 3])
     return out
 
 

@@ -207,7 +207,7 @@ def build_state(scene: Scene, particles: ParticleSet, skin: float | None = None,
     bkeys = np.unique(particles.bonds[:, 0] * n + particles.bonds[:, 1])
     nb = bkeys.size
     seed = Contacts(bkeys, None, None, np.zeros(nb, np.int8), np.zeros(nb, np.int16),
-                    np.ones(nb, np.int8), np.zeros((nb, C.NCS)), *[None] * 7)
+                    np.ones(nb, np.int8), np.zeros((nb, C.NCS)), *[None] * 6)
     keys, pi, pj, cs, bonded, kind, jset = _pairs(ps, pc, skin, seed, np.ones(nb, np.int8))
     _assign_joints(scene, ps, laws.jp, pi, pj, bonded, kind, jset, cs)
     wst = np.zeros(8)
@@ -222,7 +222,7 @@ def build_state(scene: Scene, particles: ParticleSet, skin: float | None = None,
     wst[K.WWIDTH] = scene.specimen.width
     rs[K.RPEAK] = 0.0
     state = State(Particles(ps, pc, ps[:, 0:2].copy(), order),
-                  Contacts(keys, pi, pj, kind, jset, bonded, cs, *[None] * 7),
+                  Contacts(keys, pi, pj, kind, jset, bonded, cs, *[None] * 6),
                   Walls(wst, None, None, None), None, laws, Clock(rs, ris), skin,
                   int(bonded.sum()))
     refresh_topology(state)
@@ -255,7 +255,7 @@ def refresh_topology(state: State) -> None:
                           np.linspace(0, n, nbq + 1).astype(np.int64), np.zeros(nbq),
                           np.zeros(nbq, np.int64))
     pk = C.pair_constants(con.pi, con.pj, con.kind, con.jset, pc, state.laws.mat, state.laws.jp)
-    state.contacts = con._replace(pf=np.zeros((m, 4)), broke=np.zeros(m, np.int8), cptr=cptr,
+    state.contacts = con._replace(broke=np.zeros(m, np.int8), cptr=cptr,
                                   cidx=cidx, pk=pk, **_gather_slots(cptr, cidx, n))
     wst = state.walls.wst
     r, y = pc[:, 0], ps[:, 1]
@@ -279,12 +279,41 @@ def rebuild(state: State) -> np.ndarray:
     keys, pi, pj, cs, bonded, kind, jset = _pairs(ps, pc, state.skin, old, keep)
     state.particles = state.particles._replace(xref=ps[:, 0:2].copy())
     state.walls.wst[K.WTRAVEL] = 0.0
-    state.contacts = Contacts(keys, pi, pj, kind, jset, bonded, cs, *[None] * 7)
+    state.contacts = Contacts(keys, pi, pj, kind, jset, bonded, cs, *[None] * 6)
     refresh_topology(state)
     idx = grid.remap_keys(keys, old.keys)
     found = idx >= 0
-    state.contacts.pf[idx[found]] = old.pf[found]
+    pf = np.zeros((keys.size, 4))
+    pf[idx[found]] = pair_forces(old)[found]
+    set_pair_forces(state.contacts, pf)
     return old.keys
+
+
+def pair_forces(con: Contacts) -> np.ndarray:
+    """The last step's force of every pair, read back from its particles' force slots:
+    (m, 4) with the force on j (x, y, N/m), the moment on i and the moment on j (N m/m).
+
+    The slots hold exact copies (the force on i is the negated force on j), so this is bit
+    for bit what the contact law returned.
+    """
+    si = con.gslot[:, 0].astype(np.int64)
+    sj = con.gslot[:, 1].astype(np.int64)
+    out = np.empty((si.size, 4))
+    out[:, 0:2] = con.gbuf[sj, 0:2]
+    out[:, 2] = con.gbuf[si, 2]
+    out[:, 3] = con.gbuf[sj, 2]
+    return out
+
+
+def set_pair_forces(con: Contacts, pf: np.ndarray) -> None:
+    """Write pair forces (the layout of :func:`pair_forces`) into the particles' force slots,
+    as the step does (for a rebuild's carry-over, and for tests that set up forces)."""
+    si = con.gslot[:, 0].astype(np.int64)
+    sj = con.gslot[:, 1].astype(np.int64)
+    con.gbuf[si, 0:2] = -pf[:, 0:2]
+    con.gbuf[si, 2] = pf[:, 2]
+    con.gbuf[sj, 0:2] = pf[:, 0:2]
+    con.gbuf[sj, 2] = pf[:, 3]
 
 
 def critical_timestep(state: State, scene: Scene) -> float:

@@ -47,7 +47,7 @@ __all__ = ["Simulation", "AutoThreads"]
 # old attribute names of the state arrays (tests and scripts read sim.ps, sim.pf, ...)
 _GROUP_OF = {"ps": "particles", "pc": "particles", "xref": "particles",
              **{f: "contacts" for f in ("keys", "pi", "pj", "kind", "jset", "bonded", "cs",
-                                        "pf", "broke", "cptr", "cidx", "pk", "gslot",
+                                        "broke", "cptr", "cidx", "pk", "gslot",
                                         "gbuf")},
              **{f: "walls" for f in ("wst", "wflag", "wlist", "wf")},
              **{f: "blocks" for f in ("pblk", "bbrk", "qblk", "qmax", "qbad")},
@@ -305,6 +305,12 @@ class Simulation:
         sn = fields.get("snapshots")
         if sn is not None and "state" in sn:
             sn["state"] = self.to_input_order(np.asarray(sn["state"]), axis=1)
+
+    @property
+    def pf(self) -> np.ndarray:
+        """The last step's pair forces (m, 4), a copy (:func:`dem.state.pair_forces`): force on
+        j (x, y), moment on i, moment on j, for the pairs ``state.contacts.pi/pj``."""
+        return _state.pair_forces(self.state.contacts)
 
     @property
     def positions(self) -> np.ndarray:

@@ -51,6 +51,11 @@ def test_force_slots_hold_the_gather_in_pair_order(sim):
     n = sim.n
     s = con.gbuf.shape[0] // n
     assert s == int(np.diff(con.cptr).max())
+    # each pair's two slots hold opposite forces (the force on i is minus the force on j)
+    si, sj = con.gslot[:, 0].astype(np.int64), con.gslot[:, 1].astype(np.int64)
+    assert np.array_equal(con.gbuf[si, 0:2], -con.gbuf[sj, 0:2])
+    assert len(set(si.tolist()) | set(sj.tolist())) == 2 * len(si)  # no slot shared
+    pf = sim.pf  # per pair, read back through gslot
     fx = np.zeros(n)
     fy = np.zeros(n)
     mm = np.zeros(n)
@@ -61,13 +66,13 @@ def test_force_slots_hold_the_gather_in_pair_order(sim):
         gx = gy = gm = 0.0
         for k, side in zip(ks, sides):  # the gather the step used to do
             if side:
-                gx += con.pf[k, 0]
-                gy += con.pf[k, 1]
-                gm += con.pf[k, 3]
+                gx += pf[k, 0]
+                gy += pf[k, 1]
+                gm += pf[k, 3]
             else:
-                gx -= con.pf[k, 0]
-                gy -= con.pf[k, 1]
-                gm += con.pf[k, 2]
+                gx -= pf[k, 0]
+                gy -= pf[k, 1]
+                gm += pf[k, 2]
         sx = sy = sm = 0.0
         for e in range(s):  # the slots, summed as the step sums them
             sx += con.gbuf[p * s + e, 0]

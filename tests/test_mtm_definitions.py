@@ -18,6 +18,7 @@ from dem.packing import ParticleSet
 from dem.presets import longmaxi_shale
 from dem.properties import elastic_moduli, specimen_moduli
 from dem.scene import Loading, Material, Recording, Scene, Specimen
+from dem.state import set_pair_forces
 
 
 def hex_lattice(nc: int, nr: int, r: float, gap: float = 0.0):
@@ -162,11 +163,12 @@ def test_merged_events_count_each_source_particle_once(rule):
                   + [(j, contact_of(sim, j)) for j in (1, 2, 3)])
     assert got == want
     # forces after the event start (all zero at registration): pf[k] is the force on j
-    pf = sim.state.contacts.pf
+    pf = sim.pf
     rng = np.random.default_rng(3)
     F = {j: rng.normal(size=2) * 1e3 for j in (1, 2, 3, 4)}
     for j, f in F.items():
         pf[contact_of(sim, j), :2] = f
+    set_pair_forces(sim.state.contacts, pf)
     buf = rec.buffer(sim, 1)
     mtm_accumulate(13, sim.dt, 0.0, sim.state.particles, sim.state.contacts, buf)
     # by hand: the contacts p-q, p-s, p-u join two source particles, so their forces appear
@@ -196,15 +198,17 @@ def chain(axis: int) -> Simulation:
 def released_source(sim, pre: np.ndarray) -> np.ndarray:
     """Break a-b with the contact forces ``pre`` (force on j of pairs 0-1, 1-2, 2-3) at the
     break, release every force (the static end state), and return the event's tensor."""
-    pf = sim.state.contacts.pf
+    pf = sim.pf
     ks = [int(np.nonzero((sim.pi == i) & (sim.pj == i + 1))[0][0]) for i in range(3)]
     for k, f in zip(ks, pre):
         pf[k, :2] = f
+    set_pair_forces(sim.state.contacts, pf)
     rows = sim.crack_rows
     rows[0, :8] = [10, 10 * sim.dt, 0.0, 0.0, 0.0, 1, 1, 2]
     rec = sim.recorder("mtm")
     rec.new_cracks(sim, 0, 1)
     pf[:, :2] = 0.0
+    set_pair_forces(sim.state.contacts, pf)
     mtm_accumulate(11, sim.dt, 0.0, sim.state.particles, sim.state.contacts, rec.buffer(sim, 1))
     mxx, mxy, myy = rec.a["ev_M"][0]
     return np.array([[mxx, mxy], [mxy, myy]])

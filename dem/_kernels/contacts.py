@@ -9,7 +9,8 @@ Contact state ``cs[k]``: 0 linear (or joint) shear force, 1-3 bond normal force,
 moment (and, after a break, the values at break), 4 smooth-joint normal overlap, 5 smooth-joint
 side: +1 or -1, the sign of the joint-plane normal that points from i to j's side of the plane,
 fixed when the joint contact is installed (as PFC does; 0 for linear pairs).
-Output ``pf[k]``: force on j (x, y), moment on i, moment on j.
+Output (returned, :func:`pair_force`): force on j (x, y), moment on i, moment on j; the step
+writes them straight into the particles' force slots (``gbuf``), nothing else keeps them.
 
 Per-pair constants ``pk[k]`` (:func:`pair_constants`, computed whenever the pair list is built):
 everything of the law that depends only on the pair's radii and the material, so that the step
@@ -83,13 +84,14 @@ def pair_constants(pi, pj, kind, jset, pc, mat, jp):
 # arguments (and their reference counting) per pair and step: about 30 % of the step time.
 # Indices are cast to unsigned so that numba emits no negative-index wrap-around per access.
 @njit(inline="always")
-def pair_force(k, ps, pc, pi, pj, kind, jset, bonded, cs, pf, pk, jp, dt, fric, pbten, pbcoh,
+def pair_force(k, ps, pc, pi, pj, kind, jset, bonded, cs, pk, jp, dt, fric, pbten, pbcoh,
                pbtanfa, pbmcf):
-    """Update the state of pair k and write its forces into ``pf[k]``.
+    """Update the state of pair k; return ``(mode, fx, fy, mi, mj)``: the force on j, the
+    moments on i and j.
 
     ``fric``, ``pbten``, ``pbcoh``, ``pbtanfa``, ``pbmcf``: the material's linear friction and
-    bond strength parameters (``mat[FRIC]``, ...), passed as scalars. Returns 0, or the failure
-    mode of a bond that broke in this call (1 tension, 2 shear).
+    bond strength parameters (``mat[FRIC]``, ...), passed as scalars. ``mode`` is 0, or the
+    failure mode of a bond that broke in this call (1 tension, 2 shear).
     """
     i = np.uint32(pi[k])
     j = np.uint32(pj[k])
@@ -104,11 +106,7 @@ def pair_force(k, ps, pc, pi, pj, kind, jset, bonded, cs, pf, pk, jp, dt, fric, 
     if knd == 0 and bnd == 0 and d2 >= rs * rs:
         # candidate pair not in contact: nothing to do (the common case in the skin)
         cs[k, CSHEAR] = 0.0
-        pf[k, 0] = 0.0
-        pf[k, 1] = 0.0
-        pf[k, 2] = 0.0
-        pf[k, 3] = 0.0
-        return 0
+        return 0, 0.0, 0.0, 0.0, 0.0
     d = np.sqrt(d2)
     inv_d = 1.0 / d
     nx = dx * inv_d
@@ -168,11 +166,7 @@ def pair_force(k, ps, pc, pi, pj, kind, jset, bonded, cs, pf, pk, jp, dt, fric, 
                 mb = mmb
         fx = fn * nx + fs * tx
         fy = fn * ny + fs * ty
-        pf[k, 0] = fx
-        pf[k, 1] = fy
-        pf[k, 2] = -di * fs - mb
-        pf[k, 3] = -dj * fs + mb
-        return mode
+        return mode, fx, fy, -di * fs - mb, -dj * fs + mb
     # ---- smooth joint: joint frame fixed in global axes, on the side chosen at installation
     # (re-choosing it from the current centre line flipped the force of a pair pushed past
     # the plane's direction) ----
@@ -236,9 +230,5 @@ def pair_force(k, ps, pc, pi, pj, kind, jset, bonded, cs, pf, pk, jp, dt, fric, 
     cs[k, CSHEAR] = fs
     fx = fn * jnx + fs * jtx
     fy = fn * jny + fs * jty
-    pf[k, 0] = fx
-    pf[k, 1] = fy
     # torques of the force acting at the contact point (joint itself carries no moment)
-    pf[k, 2] = -di * (nx * fy - ny * fx)
-    pf[k, 3] = -dj * (nx * fy - ny * fx)
-    return mode
+    return mode, fx, fy, -di * (nx * fy - ny * fx), -dj * (nx * fy - ny * fx)

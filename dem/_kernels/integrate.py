@@ -96,7 +96,6 @@ def _pairs_block(b, dt, part, con, blocks, laws):
     jset = con.jset
     bonded = con.bonded
     cs = con.cs
-    pf = con.pf
     broke = con.broke
     pk = con.pk
     gslot = con.gslot
@@ -112,19 +111,18 @@ def _pairs_block(b, dt, part, con, blocks, laws):
     c = 0
     for k0 in range(pblk[b], pblk[b + 1]):
         k = np.uint64(k0)
-        mode = pair_force(k, ps, pc, pi, pj, kind, jset, bonded, cs, pf, pk, jp, dt,
-                          fric, pbten, pbcoh, pbtanfa, pbmcf)
-        # the pair's contributions to i and to j, in their particles' slots
+        mode, fx, fy, mi, mj = pair_force(k, ps, pc, pi, pj, kind, jset, bonded, cs, pk, jp,
+                                          dt, fric, pbten, pbcoh, pbtanfa, pbmcf)
+        # the pair's contributions to i and to j, in their particles' slots (the only copy of
+        # the pair's forces: dem.state.pair_forces reads them back)
         si = gslot[k, 0]
         sj = gslot[k, 1]
-        fx = pf[k, 0]
-        fy = pf[k, 1]
         gbuf[si, 0] = -fx
         gbuf[si, 1] = -fy
-        gbuf[si, 2] = pf[k, 2]
+        gbuf[si, 2] = mi
         gbuf[sj, 0] = fx
         gbuf[sj, 1] = fy
-        gbuf[sj, 2] = pf[k, 3]
+        gbuf[sj, 2] = mj
         if mode != 0:
             broke[k] = mode
             c += 1

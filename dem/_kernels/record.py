@@ -2,7 +2,8 @@
 
 Each function serves one recorder of :mod:`dem.recorders` and takes that recorder's buffer group
 (:mod:`dem._kernels.state`). They run in the serial phase of the step, after the update: the
-particle states hold ``x(n+1)``, ``v(n+1/2)`` and ``pf`` the forces evaluated at ``x(n)``.
+particle states hold ``x(n+1)``, ``v(n+1/2)`` and the force slots ``gbuf`` the forces evaluated
+at ``x(n)``.
 """
 
 from __future__ import annotations
@@ -126,7 +127,8 @@ def mtm_accumulate(step, dt, strain, part, con, mb):
     pc = part.pc
     pi = con.pi
     pj = con.pj
-    pf = con.pf
+    gbuf = con.gbuf
+    gslot = con.gslot
     en_ev = mb.en_ev
     en_k = mb.en_k
     en_side = mb.en_side
@@ -158,13 +160,15 @@ def mtm_accumulate(step, dt, strain, part, con, mb):
             continue
         cx, cy = contact_point(ps, pc, pi[k], pj[k], dt)
         # the force the source particle exerts on its neighbour (Hazzard-Young sign: an opening
-        # crack pushes the surroundings outwards, R > 0); pf[k] is the force on j
+        # crack pushes the surroundings outwards, R > 0); j's slot of pair k holds the force
+        # on j
+        sj = gslot[k, 1]
         if en_side[a] == 1:
-            fx = -pf[k, 0]
-            fy = -pf[k, 1]
+            fx = -gbuf[sj, 0]
+            fy = -gbuf[sj, 1]
         else:
-            fx = pf[k, 0]
-            fy = pf[k, 1]
+            fx = gbuf[sj, 0]
+            fy = gbuf[sj, 1]
         dfx = fx - en_f0[a, 0]
         dfy = fy - en_f0[a, 1]
         rx = cx - ev_c[e, 0]

@@ -20,16 +20,17 @@ from collections import namedtuple
 Particles = namedtuple("Particles", ["ps", "pc", "xref", "order"])
 
 #: one row per candidate pair k = (pi[k], pj[k]), i < j, sorted by ``keys = i * n + j``; ``cs``
-#: the spring state (see contacts.py), ``pf`` the forces of the last step, ``broke`` the
+#: the spring state (see contacts.py), ``broke`` the
 #: failure mode of a bond that broke in this step; ``cptr``/``cidx`` the particle -> pair map
 #: (entries ``2 k + side``, :func:`dem._kernels.grid.particle_csr`); ``pk`` (m, NPK) the
 #: per-pair constants of the contact laws (contacts.py); ``gbuf`` (n S, 3) each particle's
 #: force contributions (x, y, moment) in ``S`` fixed slots, in its ``cidx`` order (unused
 #: slots stay 0.0), and ``gslot`` (m, 2) uint32 the slots of pair k's contributions to i
-#: and to j. ``pk``, ``gslot`` and ``gbuf`` are derived whenever the pair list is built
+#: and to j: the last step's forces are kept there only (:func:`dem.state.pair_forces`
+#: reads them back per pair). ``pk``, ``gslot`` and ``gbuf`` are derived whenever the pair list is built
 #: (:func:`dem.state.refresh_topology`).
-Contacts = namedtuple("Contacts", ["keys", "pi", "pj", "kind", "jset", "bonded", "cs", "pf",
-                                   "broke", "cptr", "cidx", "pk", "gslot", "gbuf"])
+Contacts = namedtuple("Contacts", ["keys", "pi", "pj", "kind", "jset", "bonded", "cs", "broke",
+                                   "cptr", "cidx", "pk", "gslot", "gbuf"])
 
 #: ``wst`` (8,): platen state (WYB... in integrate.py); ``wflag``/``wlist``: particles near a
 #: platen; ``wf`` (n, 2): their platen forces (bottom, top)

@@ -148,8 +148,8 @@ class MtmEvents(Recorder):
             a["en_k"][q] = k
             a["en_key"][q] = con.keys[k]
             a["en_side"][q] = side
-            a["en_f0"][q, 0] = sgn * con.pf[k, 0]
-            a["en_f0"][q, 1] = sgn * con.pf[k, 1]
+            a["en_f0"][q, 0] = sgn * con.gbuf[con.gslot[k, 1], 0]  # j's slot: the force on j
+            a["en_f0"][q, 1] = sgn * con.gbuf[con.gslot[k, 1], 1]
             a["en_p"][q] = p
             q += 1
         self.n_en = q
