@@ -205,7 +205,8 @@ def specimen_moduli(sim) -> ElasticModuli:
 
     The static probe :func:`elastic_moduli` on the run's own packing and contact laws as they
     stand (before loading, or at any later step), with the engine's own per-pair stiffnesses
-    (``Contacts.pk``, :func:`dem._kernels.contacts.pair_constants`): per pair, the linear part
+    (``Contacts.pk``, :func:`dem._kernels.contacts.pair_constants`, and
+    :func:`~dem._kernels.contacts.linear_springs`): per pair, the linear part
     where the discs overlap (``kn = 2 E* t min(R)/(R_i + R_j)``, ``ks = kn / kappa*``), plus an intact parallel
     bond (``kn_b = E_b* / (R_i + R_j) * A``, ``ks_b = kn_b / kappa_b*``, bending
     ``E_b* / (R_i + R_j) * I``, ``A = 2 R_b t``, ``I = 2/3 R_b^3 t``, ``R_b = lambda min(R)``),
@@ -244,8 +245,9 @@ def specimen_moduli(sim) -> ElasticModuli:
     bonded = con.bonded != 0
     touch = lin & (d < r[pi] + r[pj])
     bond = lin & bonded
-    kn = np.where(touch, pk[:, C.PKN], 0.0) + np.where(bond, pk[:, C.PKNBA], 0.0)
-    ks = np.where(touch, pk[:, C.PKS], 0.0) + np.where(bond, pk[:, C.PKSBA], 0.0)
+    lk = C.linear_springs_of_pairs(con.pi, con.pj, pc, st.laws.mat)  # the step's own formula
+    kn = np.where(touch, lk[:, 0], 0.0) + np.where(bond, pk[:, C.PKNBA], 0.0)
+    ks = np.where(touch, lk[:, 1], 0.0) + np.where(bond, pk[:, C.PKSBA], 0.0)
     kr = np.where(bond, pk[:, C.PKNBI], 0.0)
     frame = np.zeros((pi.size, 2))
     joint = (~lin) & bonded

@@ -13,6 +13,7 @@ import math
 import numpy as np
 import pytest
 
+from dem._kernels.contacts import linear_springs_of_pairs
 from dem.engine import Simulation
 from dem.presets import longmaxi_shale
 
@@ -36,12 +37,14 @@ def test_pair_constants_match_the_law(sim):
             rb = m.pb_rmul * rmin
             area, inert = 2 * rb * t, 2 / 3 * rb ** 3 * t
             knb = m.pb_emod / (ri + rj)
-            want = [kn, kn / m.kratio, knb * area, knb / m.pb_kratio * area, knb * inert,
-                    1 / area, rb / inert]
+            want = [knb * area, knb / m.pb_kratio * area, knb * inert, 1 / area, rb / inert]
+            lin = linear_springs_of_pairs(con.pi[k:k + 1], con.pj[k:k + 1], pc,
+                                          sim.state.laws.mat)[0]
+            assert lin == pytest.approx([kn, kn / m.kratio], rel=1e-12)
         else:
             js = sim.scene.joints[con.jset[k]]
             area = 2 * js.rmul * rmin * t
-            want = [area, js.kn * area, js.ks * area, js.ten * area, 0.0, 0.0, 0.0]
+            want = [area, js.kn * area, js.ks * area, js.ten * area, 0.0]
         assert con.pk[k] == pytest.approx(want, rel=1e-12)
     assert (con.kind != 0).any() and (con.kind == 0).any()
 

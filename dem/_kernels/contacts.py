@@ -13,9 +13,12 @@ Output (returned, :func:`pair_force`): force on j (x, y), moment on i, moment on
 writes them straight into the particles' force slots (``gbuf``), nothing else keeps them.
 
 Per-pair constants ``pk[k]`` (:func:`pair_constants`, computed whenever the pair list is built):
-everything of the law that depends only on the pair's radii and the material, so that the step
-evaluates no division but ``1 / d``. Each is the same floating-point expression, in the same
-order, that the step evaluated before it was hoisted, so the results are bit-identical.
+what the bond (or joint) law needs that depends only on the pair's radii and the material, so
+that a bonded pair's step evaluates no division but ``1 / d``. The linear contact's stiffnesses
+(:func:`linear_springs`) are evaluated in the step instead, only for the few pairs that overlap:
+keeping them would add 16 bytes per pair to what every step reads. Each is the same
+floating-point expression, in the same order, that the step evaluated before it was hoisted, so
+the results are bit-identical.
 """
 
 from __future__ import annotations
@@ -35,10 +38,32 @@ NCS = 6
 # contact-state columns
 CSHEAR, CBFN, CBFS, CBM, CJUN, CJSIDE = range(NCS)
 # per-pair constant columns: linear + parallel bond (kind 0) ...
-PKN, PKS, PKNBA, PKSBA, PKNBI, PINVA, PRBI = range(7)
+PKNBA, PKSBA, PKNBI, PINVA, PRBI = range(5)
 # ... and smooth joint (kind 1)
 PJAREA, PJKNA, PJKSA, PJTENA = range(4)
-NPK = 7
+NPK = 5
+
+
+@njit(inline="always")
+def linear_springs(ri, rj, knfac, invkratio):
+    """Normal and shear stiffness of the linear contact of discs ri, rj:
+    ``kn = 2 E* t min(R) / (R_i + R_j)`` (``knfac = 2 E* t``), ``ks = kn / kappa*``.
+
+    Evaluated in the step only where the discs overlap (few pairs), so not kept per pair."""
+    kn = knfac * min(ri, rj) * (1.0 / (ri + rj))
+    return kn, kn * invkratio
+
+
+@njit
+def linear_springs_of_pairs(pi, pj, pc, mat):
+    """:func:`linear_springs` of every pair, (m, 2) (for :func:`dem.properties.specimen_moduli`)."""
+    out = np.empty((pi.shape[0], 2))
+    knfac = 2.0 * mat[EMOD] * mat[THICK]
+    for k in range(pi.shape[0]):
+        kn, ks = linear_springs(pc[pi[k], 0], pc[pj[k], 0], knfac, mat[INVKRATIO])
+        out[k, 0] = kn
+        out[k, 1] = ks
+    return out
 
 
 @njit
@@ -54,15 +79,12 @@ def pair_constants(pi, pj, kind, jset, pc, mat, jp):
         rmin = min(ri, rj)
         if kind[k] == 0:
             inv_rs = 1.0 / rs
-            kn = 2.0 * mat[EMOD] * t * rmin * inv_rs
             rb = mat[PBRMUL] * rmin
             area = 2.0 * rb * t
             inert = (2.0 / 3.0) * rb * rb * rb * t
             inv_area = 1.0 / area
             knb = mat[PBEMOD] * inv_rs
             ksb = knb * mat[INVPBKRATIO]
-            pk[k, PKN] = kn
-            pk[k, PKS] = kn * mat[INVKRATIO]
             pk[k, PKNBA] = knb * area
             pk[k, PKSBA] = ksb * area
             pk[k, PKNBI] = knb * inert
@@ -85,12 +107,13 @@ def pair_constants(pi, pj, kind, jset, pc, mat, jp):
 # Indices are cast to unsigned so that numba emits no negative-index wrap-around per access.
 @njit(inline="always")
 def pair_force(k, ps, pc, pi, pj, kind, jset, bonded, cs, pk, jp, dt, fric, pbten, pbcoh,
-               pbtanfa, pbmcf):
+               pbtanfa, pbmcf, knfac, invkratio):
     """Update the state of pair k; return ``(mode, fx, fy, mi, mj)``: the force on j, the
     moments on i and j.
 
     ``fric``, ``pbten``, ``pbcoh``, ``pbtanfa``, ``pbmcf``: the material's linear friction and
-    bond strength parameters (``mat[FRIC]``, ...), passed as scalars. ``mode`` is 0, or the
+    bond strength parameters (``mat[FRIC]``, ...), passed as scalars; ``knfac``, ``invkratio``
+    those of :func:`linear_springs`. ``mode`` is 0, or the
     failure mode of a bond that broke in this call (1 tension, 2 shear).
     """
     i = np.uint32(pi[k])
@@ -128,8 +151,9 @@ def pair_force(k, ps, pc, pi, pj, kind, jset, bonded, cs, pk, jp, dt, fric, pbte
         fs = 0.0
         mb = 0.0
         if ov > 0.0:
-            fnl = pk[k, PKN] * ov
-            fsl = cs[k, CSHEAR] - pk[k, PKS] * vs * dt
+            kn, ks = linear_springs(ri, rj, knfac, invkratio)
+            fnl = kn * ov
+            fsl = cs[k, CSHEAR] - ks * vs * dt
             lim = fric * fnl
             if fsl > lim:
                 fsl = lim

@@ -32,8 +32,8 @@ import numpy as np
 
 from aekit._numba import njit, pnjit, prange
 from dem._kernels.sync import atomic_add, atomic_cas, atomic_load, atomic_store, wait_at_least
-from dem._kernels.contacts import (DAMP, EMOD, FRIC, PBCOH, PBMCF, PBTANFA, PBTEN, THICK,
-                                   pair_force)
+from dem._kernels.contacts import (DAMP, EMOD, FRIC, INVKRATIO, PBCOH, PBMCF, PBTANFA, PBTEN,
+                                   THICK, pair_force)
 from dem._kernels.record import (IBADP, IBADSTEP, INCRACK, INHIST, INSENS, IPLATENS, ISTEP,
                                  NCRACK, NHIST, RPEAK, RSTRAIN, RSTRESS, RTIME, mtm_accumulate,
                                  record_cracks, record_history, record_sensors)
@@ -108,11 +108,14 @@ def _pairs_block(b, dt, part, con, blocks, laws):
     pbcoh = mat[PBCOH]
     pbtanfa = mat[PBTANFA]
     pbmcf = mat[PBMCF]
+    knfac = 2.0 * mat[EMOD] * mat[THICK]
+    invkratio = mat[INVKRATIO]
     c = 0
     for k0 in range(pblk[b], pblk[b + 1]):
         k = np.uint64(k0)
         mode, fx, fy, mi, mj = pair_force(k, ps, pc, pi, pj, kind, jset, bonded, cs, pk, jp,
-                                          dt, fric, pbten, pbcoh, pbtanfa, pbmcf)
+                                          dt, fric, pbten, pbcoh, pbtanfa, pbmcf, knfac,
+                                          invkratio)
         # the pair's contributions to i and to j, in their particles' slots (the only copy of
         # the pair's forces: dem.state.pair_forces reads them back)
         si = gslot[k, 0]
