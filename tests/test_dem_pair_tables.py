@@ -13,6 +13,7 @@ import math
 import numpy as np
 import pytest
 
+from dem._kernels.contacts import linear_springs_of_pairs
 from dem.engine import Simulation
 from dem.presets import longmaxi_shale
 
@@ -36,12 +37,14 @@ def test_pair_constants_match_the_law(sim):
             rb = m.pb_rmul * rmin
             area, inert = 2 * rb * t, 2 / 3 * rb ** 3 * t
             knb = m.pb_emod / (ri + rj)
-            want = [kn, kn / m.kratio, knb * area, knb / m.pb_kratio * area, knb * inert,
-                    1 / area, rb / inert]
+            want = [knb * area, knb / m.pb_kratio * area, knb * inert, 1 / area, rb / inert]
+            lin = linear_springs_of_pairs(con.pi[k:k + 1], con.pj[k:k + 1], pc,
+                                          sim.state.laws.mat)[0]
+            assert lin == pytest.approx([kn, kn / m.kratio], rel=1e-12)
         else:
             js = sim.scene.joints[con.jset[k]]
             area = 2 * js.rmul * rmin * t
-            want = [area, js.kn * area, js.ks * area, js.ten * area, 0.0, 0.0, 0.0]
+            want = [area, js.kn * area, js.ks * area, js.ten * area, 0.0]
         assert con.pk[k] == pytest.approx(want, rel=1e-12)
     assert (con.kind != 0).any() and (con.kind == 0).any()
 
@@ -51,6 +54,11 @@ def test_force_slots_hold_the_gather_in_pair_order(sim):
     n = sim.n
     s = con.gbuf.shape[0] // n
     assert s == int(np.diff(con.cptr).max())
+    # each pair's two slots hold opposite forces (the force on i is minus the force on j)
+    si, sj = con.gslot[:, 0].astype(np.int64), con.gslot[:, 1].astype(np.int64)
+    assert np.array_equal(con.gbuf[si, 0:2], -con.gbuf[sj, 0:2])
+    assert len(set(si.tolist()) | set(sj.tolist())) == 2 * len(si)  # no slot shared
+    pf = sim.pf  # per pair, read back through gslot
     fx = np.zeros(n)
     fy = np.zeros(n)
     mm = np.zeros(n)
@@ -61,13 +69,13 @@ def test_force_slots_hold_the_gather_in_pair_order(sim):
         gx = gy = gm = 0.0
         for k, side in zip(ks, sides):  # the gather the step used to do
             if side:
-                gx += con.pf[k, 0]
-                gy += con.pf[k, 1]
-                gm += con.pf[k, 3]
+                gx += pf[k, 0]
+                gy += pf[k, 1]
+                gm += pf[k, 3]
             else:
-                gx -= con.pf[k, 0]
-                gy -= con.pf[k, 1]
-                gm += con.pf[k, 2]
+                gx -= pf[k, 0]
+                gy -= pf[k, 1]
+                gm += pf[k, 2]
         sx = sy = sm = 0.0
         for e in range(s):  # the slots, summed as the step sums them
             sx += con.gbuf[p * s + e, 0]
