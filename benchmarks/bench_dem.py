@@ -14,6 +14,8 @@ Cases (``--case``):
 * ``busy`` (issue 15): 1 thread, 2 threads and ``threads="auto"`` while the benchmark runs 0, 1
   and 2 competing busy processes of its own (``--loads``);
 * ``paper``: the paper specimen with its recorders on (9 PVBM sensors + MTM), 1, 2 and auto;
+* ``regions``: the cost of the parallel structure alone (empty work): two ``prange`` regions
+  per step, as the step was, against one region per call with the kernel's claimed blocks;
 * ``recording``: plain vs +PVBM sensors (9) vs +MTM vs both, on a 4,000-disc specimen with bond
   strengths scaled by ``--strength-scale`` so that bonds break all the time (MTM bookkeeping
   only costs when cracks happen); the crack counts of all variants must agree (recording must not
@@ -32,6 +34,7 @@ Usage::
     .venv/bin/python benchmarks/bench_dem.py --case order --peers-file specimen2d.txt
     .venv/bin/python benchmarks/bench_dem.py --case busy --particles 16884 --steps 400
     .venv/bin/python benchmarks/bench_dem.py --case paper --steps 1000
+    .venv/bin/python benchmarks/bench_dem.py --case regions --repeats 7
     .venv/bin/python benchmarks/bench_dem.py --smoke   # every case, tiny: does it still run?
 """
 
@@ -296,10 +299,70 @@ def case_tradeoff(safeties, sizes, velocity: float, max_steps: int | None = None
     return out
 
 
+def case_regions(repeats: int, steps: int = 2000) -> list[dict]:
+    """What a parallel region costs by itself (issue 15): ``steps`` pairs of empty ``prange``
+    regions (the step's former structure: two per step) on 1 and 2 threads, against one region
+    per call whose two threads hand out the same blocks with the kernel's own claim counters
+    and waits (dem._kernels.integrate, the present structure). Microseconds per step."""
+    from aekit._numba import pnjit, prange, set_threads
+    from dem._kernels import integrate as K
+    from dem._kernels.sync import atomic_add, atomic_cas, atomic_store, wait_at_least
+
+    @pnjit
+    def two_regions(nsteps, a):
+        for _ in range(nsteps):
+            for b in prange(a.shape[0]):
+                a[b] += 1.0
+            for b in prange(a.shape[0]):
+                a[b] *= 0.5
+        return a[0]
+
+    @pnjit
+    def one_region(nthr, nsteps, a, sync):
+        nb = a.shape[0]
+        for t in prange(nthr):
+            back = (t % 2) == 1
+            for s in range(nsteps):
+                for w, d in ((K._SA, K._DA), (K._SB, K._DB)):
+                    while True:
+                        b = K._claim(sync, w, s, nb, back)
+                        if b < 0:
+                            break
+                        a[b] += 1.0
+                        atomic_add(sync, d, 1)
+                    wait_at_least(sync, d, (s + 1) * nb, K.SPINS)
+                if atomic_cas(sync, K._SC, s, s + 1):
+                    atomic_store(sync, K._DC, s + 1)
+                else:
+                    wait_at_least(sync, K._DC, s + 1, K.SPINS)
+        return a[0]
+
+    a = np.zeros(64)
+    out = []
+    for th in (1, 2):
+        set_threads(th)
+        two_regions(5, a)
+        one_region(th, 5, a, K.new_sync())
+        for name, fn in (("two prange regions per step", lambda: two_regions(steps, a)),
+                         ("one region per call, claimed blocks",
+                          lambda: one_region(th, steps, a, K.new_sync()))):
+            ts = []
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                fn()
+                ts.append(time.perf_counter() - t0)
+            out.append({"case": "regions", "variant": name, "threads": th, "seconds": ts,
+                        "us_per_step_median": 1e6 * statistics.median(ts) / steps,
+                        "us_per_step_min": 1e6 * min(ts) / steps,
+                        "us_per_step_max": 1e6 * max(ts) / steps})
+    set_threads(None)
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--case", choices=("full", "scaling", "recording", "tradeoff", "order",
-                                       "busy", "paper", "all"), default="all")
+                                       "busy", "paper", "regions", "all"), default="all")
     ap.add_argument("--peers-file", default="/work/shared/peers/specimen2d.txt",
                     help="the peers' specimen (x y r in mm) for --case order")
     ap.add_argument("--loads", type=int, nargs="+", default=[0, 1, 2],
@@ -327,6 +390,7 @@ def main() -> None:
         res["results"] += case_order(20, 1, 300, None, 1)
         res["results"] += case_busy(20, 1, 300, loads=(0, 1))
         res["results"] += case_paper(10, 1, n=300)
+        res["results"] += case_regions(1, steps=20)
     if not a.smoke and a.case in ("full", "all"):
         res["results"] += case_full(a.steps, a.repeats)
     if not a.smoke and a.case in ("scaling", "all"):
@@ -341,6 +405,8 @@ def main() -> None:
         res["results"] += case_busy(a.steps, a.repeats, a.particles or 16884, tuple(a.loads))
     if not a.smoke and a.case == "paper":
         res["results"] += case_paper(a.steps, a.repeats, a.particles)
+    if not a.smoke and a.case == "regions":
+        res["results"] += case_regions(a.repeats)
     if not a.smoke and a.case == "tradeoff":
         res["results"] += case_tradeoff(a.safety, a.sizes, a.velocity)
     res["machine"]["load_avg_end"] = os.getloadavg()
