@@ -93,10 +93,10 @@ def kernels_cold() -> bool:
     False once it is compiled or loaded in this process, or when numba's on-disk cache holds an
     entry for the current source (numba drops the entries of a changed source file).
     """
-    if K.run_chunk.signatures:
+    if K.thread_main.signatures:
         return False
     try:
-        return len(K.run_chunk._cache._cache_file._load_index()) == 0
+        return len(K.thread_main._cache._cache_file._load_index()) == 0
     except AttributeError:  # numba internals moved: no compiled kernel yet, so assume cold
         return True
 
@@ -169,7 +169,7 @@ def run_loop(sim, *, max_steps: int | None, progress: bool, checkpoint: str | Pa
     t_ck, s_ck = t0, sim.step
     try:
         while True:
-            code = sim._with_threads(lambda: sim._chunk(_todo(sim, chunk), stop))
+            code = sim._chunk(_todo(sim, chunk), stop)
             for r in sim.recorders:
                 if r.every and sim.step % r.every == 0:
                     r.sample(sim)

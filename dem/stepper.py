@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from aekit._numba import get_threads, max_threads, set_threads
+from aekit._numba import max_threads
 from aekit.errors import ParameterError, SimulationError
 from dem import recorders as _recorders
 from dem import state as _state
@@ -372,24 +372,17 @@ class Simulation:
             return 1  # small scenes: too few work blocks per step to share
         if self.auto_threads is not None:
             return self.auto_threads.choose()
-        return int(self.threads)
+        return min(int(self.threads), max_threads())
 
     def _kernel(self, nsteps: int, stop: np.ndarray, bufs: dict,
                 use: int | None = None) -> tuple[int, int]:
         if use is None:
             use = self._threads_now()
-        old = get_threads()
-        if use != old:
-            set_threads(use)
         st = self.state
         t0 = _time.perf_counter()
-        try:
-            out = K.run_chunk(nsteps, self.dt, st.skin, stop, st.particles, st.contacts,
-                              st.walls, st.blocks, st.laws, st.clock, bufs["history"],
-                              bufs["cracks"], bufs["sensors"], bufs["mtm"], K.new_sync(), use)
-        finally:
-            if use != old:
-                set_threads(old)
+        out = K.run_chunk(nsteps, self.dt, st.skin, stop, st.particles, st.contacts, st.walls,
+                          st.blocks, st.laws, st.clock, bufs["history"], bufs["cracks"],
+                          bufs["sensors"], bufs["mtm"], use)
         if self.auto_threads is not None and self.n >= self.parallel_min_particles:
             self.auto_threads.record(use, _time.perf_counter() - t0, out[1])
         return out
@@ -447,17 +440,7 @@ class Simulation:
     def advance(self, nsteps: int) -> None:
         """Run ``nsteps`` steps, ignoring the scene's stop rules (for tests and scripts)."""
         stop = np.array([-1.0, -1.0, -1.0, 0.0])
-        self._with_threads(lambda: self._chunk(int(nsteps), stop))
-
-    def _with_threads(self, fn):
-        if self.threads is None:
-            return fn()  # "auto": the thread count is set per kernel call
-        old = get_threads()
-        set_threads(self.threads)
-        try:
-            return fn()
-        finally:
-            set_threads(old)
+        self._chunk(int(nsteps), stop)
 
     # ------------------------------------------------------------------ run
     def run(self, max_steps: int | None = None, progress: bool = True,

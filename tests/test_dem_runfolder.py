@@ -278,14 +278,14 @@ def test_progress_bar_ends_at_100_percent_and_says_when_it_compiles(monkeypatch,
     err = capsys.readouterr().err
     assert "100%" in err.rsplit("\r", 1)[-1]  # the last state of the bar
     # before numba has a compiled (or cached) kernel, the bar says so
-    monkeypatch.setattr(rl.K, "run_chunk", types.SimpleNamespace(signatures=[]))
+    monkeypatch.setattr(rl.K, "thread_main", types.SimpleNamespace(signatures=[]))
     bar = rl._Bar(True)
     assert bar.bar.desc.startswith("compiling the DEM kernels (first use, about ")
     bar.close()
     # a kernel not compiled in this process but in numba's disk cache loads in a second: silent
     index = {"sig": "file"}
     fake_file = types.SimpleNamespace(_load_index=lambda: index)
-    monkeypatch.setattr(rl.K, "run_chunk", types.SimpleNamespace(
+    monkeypatch.setattr(rl.K, "thread_main", types.SimpleNamespace(
         signatures=[], _cache=types.SimpleNamespace(_cache_file=fake_file)))
     assert not rl.kernels_cold()
     index.clear()  # numba drops the index of a changed source file

@@ -1,7 +1,6 @@
 """The step kernel's one parallel region: atomics, the block hand-out, waits, late threads.
 
-The kernel runs many steps inside one ``prange`` region whose threads hand out work blocks with
-atomic counters (dem/_kernels/sync.py, ``_claim`` in dem/_kernels/integrate.py). The checks
+The kernel's threads run many steps in one call and hand out work blocks with atomic counters (dem/_kernels/sync.py, ``_claim`` in dem/_kernels/integrate.py). The checks
 here are against plain counting: every block of every step is handed out exactly once, however
 many threads there are and even when the threading layer runs the region's iterations one
 after another (a thread that arrives late must find its work done and not wait for ever).
@@ -91,9 +90,10 @@ def test_claim_word_rejects_a_late_thread():
     assert K._claim(sync, K._SA, 3, 5, True) == -1    # all five taken
 
 
-def test_step_kernel_with_more_region_iterations_than_threads_is_bit_identical():
-    """``run_chunk`` asked for 5 region iterations while numba has at most 2 threads: the late
-    iterations catch up without work, and the run equals the one-iteration run bit for bit."""
+def test_late_threads_catch_up_and_the_run_is_bit_identical():
+    """Each kernel call's thread_main run for threads 0-4 one after another on one thread (as
+    if the helpers all started after thread 0 had finished): the late ones must find the work
+    done and return, and the run equals the one-thread run bit for bit."""
     from dem.engine import Simulation
     from dem.presets import longmaxi_shale
 
@@ -102,14 +102,21 @@ def test_step_kernel_with_more_region_iterations_than_threads_is_bit_identical()
     sc.material.pb_coh = 8e6
     sc.joints[0].ten = 3e6
     runs = []
-    for nthr in (1, 5):
+    for late in (0, 4):
         sim = Simulation(sc, threads=1)
         real = K.run_chunk
 
-        def forced(*args, _real=real, _n=nthr):
-            return _real(*args[:-1], _n)
+        def serial(*args, _late=late):
+            args = args[:14]  # the step's arguments, without the thread count
+            if args[0] <= 0:
+                return K.RET_CHUNK, 0
+            sync = K.new_sync()
+            rest = (args[0], args[1], args[2], args[3], sync) + tuple(args[4:])
+            for t in range(1 + _late):
+                K.thread_main(t, *rest)
+            return int(sync[K._CODE]), int(sync[K._NDONE])
 
-        K.run_chunk = forced
+        K.run_chunk = serial
         try:
             sim.run(max_steps=4000, progress=False)
         finally:
@@ -124,3 +131,16 @@ def test_step_kernel_with_more_region_iterations_than_threads_is_bit_identical()
     assert ra.cracks.equals(rb.cracks) and ra.events.equals(rb.events)
     for ta, tb in zip(ra.sensors, rb.sensors):
         assert np.array_equal(ta.data, tb.data)
+
+
+def test_threads_beyond_the_cores_are_capped_and_identical():
+    """``threads=8`` on a machine with fewer cores runs on the cores there are, same result."""
+    from dem.engine import Simulation
+    from dem.presets import longmaxi_shale
+
+    sc = longmaxi_shale(n_particles=1200)
+    a = Simulation(sc, threads=1)
+    b = Simulation(sc, threads=8)
+    a.advance(300)
+    b.advance(300)
+    assert np.array_equal(a.state.particles.ps, b.state.particles.ps)

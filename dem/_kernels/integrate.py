@@ -4,24 +4,24 @@
 One call runs up to ``nsteps`` steps and returns early with a code when Python has to act
 (neighbour-list rebuild, new cracks for the MTM clustering, a stop rule, a blow-up).
 
-Threads: the whole call is one ``prange`` region with one iteration per thread
-(:func:`_thread_main`). Each step has three phases: A, pair forces, and B, the particle update,
+Threads: :func:`run_chunk` runs the compiled :func:`thread_main` on the calling thread and on
+helper threads of a pool (the kernel releases the GIL), each for the whole call, every step:
+no threading layer, no fork and join per step. Each step has three phases: A, pair forces, and B, the particle update,
 are cut into work blocks (``blocks.pblk``, ``blocks.qblk``) that the threads claim one at a time
 from a shared counter (:func:`_claim`: the first thread from the front of the list, the second
 from the back, so each keeps about the same half of the specimen in its cache from step to
 step, while the split follows the work); C, the serial bookkeeping and recorders
 (:func:`_serial_phase`), runs on whichever thread claims it. Between phases the threads wait
 for the phase's done-counter (:mod:`dem._kernels.sync`: spin, then yield the core). This
-replaced two ``prange`` regions per step, whose fork and join put the other thread to sleep and
-woke it twice per step (docs/performance.md, "One parallel region per call").
+replaced two numba ``prange`` regions per step, whose fork and join put the other thread to
+sleep and woke it twice per step (docs/performance.md, "One parallel region per call").
 
 Every block writes only its own pair / particle / block slots, and the per-particle gather walks
 a fixed CSR map, so results do not depend on the number of threads, nor on which thread ran a
-block. A thread that arrives late (the threading layer may run the iterations one after
-another, or the OS may hold one back) finds its step's blocks taken and catches up, so the
-region always finishes.
+block. A thread that arrives late (a helper that starts after the others are done, or one the
+OS holds back) finds its step's blocks taken and catches up, so the call always finishes.
 
-The block kernels and :func:`_thread_main` are compiled without numba's reference counting
+The block kernels and :func:`thread_main` are compiled without numba's reference counting
 (``_nrt=False``; they allocate nothing): counting every array passed to the inlined contact
 law, atomically, on cache lines both threads write, cost more than the law itself.
 """
@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from aekit._numba import njit, pnjit, prange
+from aekit._numba import njit
 from dem._kernels.sync import atomic_add, atomic_cas, atomic_load, atomic_store, wait_at_least
 from dem._kernels.contacts import (DAMP, EMOD, FRIC, INVKRATIO, PBCOH, PBMCF, PBTANFA, PBTEN,
                                    THICK, pair_force)
@@ -305,7 +305,7 @@ def _claim(sync, w, s, nb, back):
 
 
 @njit(_nrt=False)
-def _thread_main(t, nsteps, dt, skin, stop, sync, part, con, walls, blocks, laws, clock,
+def thread_main(t, nsteps, dt, skin, stop, sync, part, con, walls, blocks, laws, clock,
                  hist_b, crack_b, sens_b, mtm_b):
     """What each thread of the region runs: every step's blocks (claimed, so the threads
     balance the work), the waits, and phase C on whichever thread claims it first.
@@ -359,20 +359,38 @@ def _thread_main(t, nsteps, dt, skin, stop, sync, part, con, walls, blocks, laws
         s += 1
 
 
-def _run_chunk(nsteps, dt, skin, stop, part, con, walls, blocks, laws, clock,
-               hist_b, crack_b, sens_b, mtm_b, sync, nthr):
+_POOL = None
+
+
+def _pool():
+    """The helper threads of :func:`run_chunk` (one fewer than the most threads), made once."""
+    global _POOL
+    if _POOL is None:
+        from concurrent.futures import ThreadPoolExecutor
+
+        from aekit._numba import max_threads
+        _POOL = ThreadPoolExecutor(max_workers=max(1, max_threads() - 1),
+                                   thread_name_prefix="dem-step")
+    return _POOL
+
+
+def run_chunk(nsteps, dt, skin, stop, part, con, walls, blocks, laws, clock, hist_b, crack_b,
+              sens_b, mtm_b, threads=1):
+    """Run up to ``nsteps`` steps on ``threads`` threads; return ``(code, steps done)``.
+
+    The calling thread runs :func:`thread_main` as thread 0 and ``threads - 1`` helper threads
+    (a pool kept for the process) run the others; the kernel holds no GIL, so they run side
+    by side. A helper that starts late finds the work done (see :func:`thread_main`).
+    """
     if nsteps <= 0:
         return RET_CHUNK, 0
-    for t in prange(nthr):
-        _thread_main(t, nsteps, dt, skin, stop, sync, part, con, walls, blocks, laws, clock,
-                     hist_b, crack_b, sens_b, mtm_b)
-    return sync[_CODE], sync[_NDONE]
-
-
-# One compilation, with parallel=True. Small scenes and threads=1 run it on one numba thread
-# (the stepper sets that): measured 3-3.6x faster than a plain njit compilation of the same
-# source on one core (1k-16.9k discs), since the parfor lowering optimises the two phase loops
-# as separate kernels. (A second, serial dispatcher of this same function used to exist; numba's
-# cache keys entries by module and function name, not by the parallel flag, so both dispatchers
-# loaded whichever compilation was cached first: usually the slow serial one.)
-run_chunk = pnjit(_run_chunk)
+    sync = new_sync()
+    args = (nsteps, dt, skin, stop, sync, part, con, walls, blocks, laws, clock, hist_b,
+            crack_b, sens_b, mtm_b)
+    futs = [_pool().submit(thread_main, t, *args) for t in range(1, int(threads))]
+    try:
+        thread_main(0, *args)
+    finally:
+        for f in futs:
+            f.result()
+    return int(sync[_CODE]), int(sync[_NDONE])

@@ -1,6 +1,6 @@
 """Atomic operations on int64 arrays for kernels whose threads share one parallel region.
 
-The step loop (:mod:`dem._kernels.integrate`) runs many steps inside one ``prange`` region: the
+The step loop (:mod:`dem._kernels.integrate`) runs many steps in one call on several threads: the
 threads hand out work blocks and wait for each other with these, instead of a fork and a join
 of the threading layer twice per step (each a sleep and a wake-up of the other threads: on a
 virtual machine 10-300 us, as long as a quarter of a step, docs/performance.md).
