@@ -144,3 +144,37 @@ def test_threads_beyond_the_cores_are_capped_and_identical():
     a.advance(300)
     b.advance(300)
     assert np.array_equal(a.state.particles.ps, b.state.particles.ps)
+
+
+def test_a_forked_child_gets_a_new_pool():
+    """A child forked after a run has the parent's pool object but not its threads: it must
+    make its own (else a 2-thread call would wait for ever on a helper that never runs)."""
+    import multiprocessing as mp
+
+    from dem.engine import Simulation
+    from dem.presets import longmaxi_shale
+
+    if numba.config.NUMBA_NUM_THREADS < 2 or "fork" not in mp.get_all_start_methods():
+        pytest.skip("needs two cores and fork")
+    sc = longmaxi_shale(n_particles=1200)
+    Simulation(sc, threads=2).advance(20)   # the parent's pool exists now
+    assert K._POOL is not None
+    ctx = mp.get_context("fork")
+    q = ctx.Queue()
+    p = ctx.Process(target=_child_run, args=(sc, q))
+    p.start()
+    p.join(120)
+    assert not p.is_alive(), "the forked child hung"
+    ref = Simulation(sc, threads=1)
+    ref.advance(50)
+    ps, helpers_alive = q.get(timeout=5)
+    assert np.array_equal(ps, ref.state.particles.ps)
+    assert helpers_alive >= 1  # the child's 2-thread run had a live helper thread
+
+
+def _child_run(sc, q):
+    from dem.engine import Simulation
+    sim = Simulation(sc, threads=2)
+    sim.advance(50)
+    alive = sum(t.is_alive() for t in K._POOL._threads)
+    q.put((sim.state.particles.ps.copy(), alive))

@@ -28,6 +28,8 @@ law, atomically, on cache lines both threads write, cost more than the law itsel
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from aekit._numba import njit
@@ -362,6 +364,16 @@ def thread_main(t, nsteps, dt, skin, stop, sync, part, con, walls, blocks, laws,
 _POOL = None
 
 
+def _forget_pool() -> None:
+    # a forked child has the pool object but none of its threads
+    global _POOL
+    _POOL = None
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_pool)
+
+
 def _pool():
     """The helper threads of :func:`run_chunk` (one fewer than the most threads), made once."""
     global _POOL
@@ -391,6 +403,9 @@ def run_chunk(nsteps, dt, skin, stop, part, con, walls, blocks, laws, clock, his
     try:
         thread_main(0, *args)
     finally:
+        # the work is done when thread 0 returns: a helper that has not started yet (the pool
+        # busy with another run's call) is dropped, one that has started returns at once
         for f in futs:
-            f.result()
+            if not f.cancel():
+                f.result()
     return int(sync[_CODE]), int(sync[_NDONE])

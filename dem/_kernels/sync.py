@@ -2,8 +2,9 @@
 
 The step loop (:mod:`dem._kernels.integrate`) runs many steps in one call on several threads: the
 threads hand out work blocks and wait for each other with these, instead of a fork and a join
-of the threading layer twice per step (each a sleep and a wake-up of the other threads: on a
-virtual machine 10-300 us, as long as a quarter of a step, docs/performance.md).
+of numba's threading layer twice per step (each a sleep and a wake-up of the other thread: on
+this 2-core VM two empty regions per step cost 0.1-5 ms per step with two threads, more than
+the step's work; ``bench_dem.py --case regions``, docs/performance.md).
 
 All operations are sequentially consistent (LLVM ``seq_cst``): a thread that sees a counter
 reach its target also sees every store made before the increments that brought it there.
