@@ -158,8 +158,9 @@ class Simulation:
     skin : float, optional
         Verlet skin (m); default ``0.1 * r_min``.
     threads : int, "auto" or None
-        numba threads for this run. ``"auto"`` (or None, the default) picks the faster of one
-        thread and all threads by timing the run's own kernel calls (:class:`AutoThreads`), so
+        Threads for this run (capped at the core count). ``"auto"`` (or None, the default) picks
+        the faster of one thread and all threads by timing the run's own kernel calls
+        (:class:`AutoThreads`), so
         that a busy machine falls back to one thread; results do not depend on the choice
         (every thread count gives bit-identical results).
 
