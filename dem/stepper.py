@@ -160,8 +160,8 @@ class Simulation:
     threads : int, "auto" or None
         Threads for this run (capped at the core count). ``"auto"`` (or None, the default) picks
         the faster of one thread and all threads by timing the run's own kernel calls
-        (:class:`AutoThreads`), so
-        that a busy machine falls back to one thread; results do not depend on the choice
+        (:class:`AutoThreads`), so that a busy machine falls back to one thread; results do
+        not depend on the choice
         (every thread count gives bit-identical results).
 
     Attributes
