@@ -13,6 +13,7 @@ reach its target also sees every store made before the increments that brought i
 from __future__ import annotations
 
 import platform
+import sys
 
 from llvmlite import ir
 from numba import types
@@ -114,13 +115,17 @@ def spin_pause(typingctx):
     return types.none(), codegen
 
 
+_YIELD = "SwitchToThread" if sys.platform == "win32" else "sched_yield"
+
+
 @intrinsic
 def os_yield(typingctx):
-    """Give the core to another runnable thread (POSIX ``sched_yield``)."""
+    """Give the core to another runnable thread (POSIX ``sched_yield``, Windows
+    ``SwitchToThread``)."""
 
     def codegen(context, builder, sig, args):
         fn = cgutils.get_or_insert_function(
-            builder.module, ir.FunctionType(ir.IntType(32), []), "sched_yield")
+            builder.module, ir.FunctionType(ir.IntType(32), []), _YIELD)
         builder.call(fn, [])
         return context.get_dummy_value()
 
