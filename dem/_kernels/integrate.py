@@ -309,13 +309,13 @@ def _claim(sync, w, s, nb, back):
 @njit(_nrt=False)
 def thread_main(t, nsteps, dt, skin, stop, sync, part, con, walls, blocks, laws, clock,
                  hist_b, crack_b, sens_b, mtm_b):
-    """What each thread of the region runs: every step's blocks (claimed, so the threads
-    balance the work), the waits, and phase C on whichever thread claims it first.
+    """What each of a kernel call's threads runs (thread ``t``): every step's blocks (claimed,
+    so the threads balance the work), the waits, and phase C on whichever thread claims it.
 
     The first thread takes blocks from the front and the second from the back, so each keeps
     roughly the same half of the specimen (and its cache lines) from step to step. A thread
-    that arrives late finds its step's work taken and catches up; so the region finishes even if
-    the threading layer runs its iterations one after another."""
+    that arrives late finds its step's work taken and catches up; so the call finishes even if
+    a helper starts only after the others are done."""
     back = (t % 2) == 1
     nbp = blocks.pblk.shape[0] - 1
     nbq = blocks.qblk.shape[0] - 1
