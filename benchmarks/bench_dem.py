@@ -304,7 +304,7 @@ def case_regions(repeats: int, steps: int = 2000) -> list[dict]:
     regions (the step's former structure: two per step) on 1 and 2 threads, against one region
     per call whose two threads hand out the same blocks with the kernel's own claim counters
     and waits (dem._kernels.integrate, the present structure). Microseconds per step."""
-    from aekit._numba import pnjit, prange, set_threads
+    from aekit._numba import max_threads, pnjit, prange, set_threads
     from dem._kernels import integrate as K
     from dem._kernels.sync import atomic_add, atomic_cas, atomic_store, wait_at_least
 
@@ -339,7 +339,7 @@ def case_regions(repeats: int, steps: int = 2000) -> list[dict]:
 
     a = np.zeros(64)
     out = []
-    for th in (1, 2):
+    for th in sorted({1, min(2, max_threads())}):
         set_threads(th)
         two_regions(5, a)
         one_region(th, 5, a, K.new_sync())
