@@ -127,6 +127,19 @@ def scan_int(x, hi, lo, flags, B, b0, b1):
         flags[b] = (np.int64(mx) >= hi) | (np.int64(mn) <= lo)
 
 
+@njit(inline="always")
+def _lane_sums_one_by_one(x, a, b, g0, msk, acc2, acc1, mask):
+    """The samples ``x[a:b]`` added to their lanes one at a time (a range's unaligned ends)."""
+    inf = np.inf
+    for k in range(a, b):
+        v = np.float64(x[k])
+        if mask and not (abs(v) < inf):
+            v = 0.0
+        ln = (g0 + k) & msk
+        acc2[ln] += v * v
+        acc1[ln] += abs(v)
+
+
 @njit
 def lane_sums(x, a, b, g0, acc2, acc1, mask):
     """Add the samples ``x[a:b]`` (``x[0]`` has index ``g0`` on the lanes' counter: the
@@ -143,15 +156,8 @@ def lane_sums(x, a, b, g0, acc2, acc1, mask):
     L = acc2.size
     msk = L - 1
     inf = np.inf
-    k = a
-    while k < b and ((g0 + k) & msk) != 0:
-        v = np.float64(x[k])
-        if mask and not (abs(v) < inf):
-            v = 0.0
-        ln = (g0 + k) & msk
-        acc2[ln] += v * v
-        acc1[ln] += abs(v)
-        k += 1
+    k = min(b, a + ((-(g0 + a)) & msk))  # the first sample whose global index is aligned
+    _lane_sums_one_by_one(x, a, k, g0, msk, acc2, acc1, mask)
     ng = (b - k) // L
     if mask:
         for q in range(ng):
@@ -188,15 +194,7 @@ def lane_sums(x, a, b, g0, acc2, acc1, mask):
                 acc2[ln] += v * v
                 acc1[ln] += abs(v)
             q += 1
-    k += ng * L
-    while k < b:
-        v = np.float64(x[k])
-        if mask and not (abs(v) < inf):
-            v = 0.0
-        ln = (g0 + k) & msk
-        acc2[ln] += v * v
-        acc1[ln] += abs(v)
-        k += 1
+    _lane_sums_one_by_one(x, k + ng * L, b, g0, msk, acc2, acc1, mask)
 
 
 @njit
