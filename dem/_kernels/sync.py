@@ -28,25 +28,30 @@ __all__ = ["atomic_load", "atomic_store", "atomic_add", "atomic_cas", "spin_paus
 _X86 = platform.machine().lower() in ("x86_64", "amd64", "i386", "i686")
 
 
-def _ptr(context, builder, aryty, ary, idx):
-    arr = context.make_array(aryty)(context, builder, ary)
-    return cgutils.get_item_pointer(context, builder, aryty, arr, [idx])
-
-
-def _check(arr, idx):
+def _check(arr, idx, *vals):
     return (isinstance(arr, types.Array) and arr.dtype == types.int64 and arr.ndim == 1
-            and isinstance(idx, types.Integer))
+            and isinstance(idx, types.Integer)
+            and all(isinstance(v, types.Integer) for v in vals))
+
+
+def _operands(context, builder, sig, args):
+    """The element pointer ``&arr[idx]`` and the further integer arguments as int64."""
+    aryty = sig.args[0]
+    arr = context.make_array(aryty)(context, builder, args[0])
+    idx = context.cast(builder, args[1], sig.args[1], types.intp)
+    ptr = cgutils.get_item_pointer(context, builder, aryty, arr, [idx])
+    vals = [context.cast(builder, v, t, types.int64) for v, t in zip(args[2:], sig.args[2:])]
+    return ptr, vals
 
 
 @intrinsic
 def atomic_load(typingctx, arr, idx):
-    """``arr[idx]`` read atomically (int64, 1-D, C-contiguous)."""
+    """``arr[idx]`` read atomically (int64, 1-D)."""
     if not _check(arr, idx):
         return None
 
     def codegen(context, builder, sig, args):
-        ptr = _ptr(context, builder, sig.args[0], args[0],
-                   context.cast(builder, args[1], sig.args[1], types.intp))
+        ptr, _ = _operands(context, builder, sig, args)
         return builder.load_atomic(ptr, "seq_cst", 8)
 
     return types.int64(arr, idx), codegen
@@ -55,13 +60,11 @@ def atomic_load(typingctx, arr, idx):
 @intrinsic
 def atomic_store(typingctx, arr, idx, val):
     """``arr[idx] = val`` atomically."""
-    if not _check(arr, idx) or not isinstance(val, types.Integer):
+    if not _check(arr, idx, val):
         return None
 
     def codegen(context, builder, sig, args):
-        ptr = _ptr(context, builder, sig.args[0], args[0],
-                   context.cast(builder, args[1], sig.args[1], types.intp))
-        v = context.cast(builder, args[2], sig.args[2], types.int64)
+        ptr, (v,) = _operands(context, builder, sig, args)
         builder.store_atomic(v, ptr, "seq_cst", 8)
         return context.get_dummy_value()
 
@@ -71,13 +74,11 @@ def atomic_store(typingctx, arr, idx, val):
 @intrinsic
 def atomic_add(typingctx, arr, idx, val):
     """``arr[idx] += val`` atomically; returns the old value."""
-    if not _check(arr, idx) or not isinstance(val, types.Integer):
+    if not _check(arr, idx, val):
         return None
 
     def codegen(context, builder, sig, args):
-        ptr = _ptr(context, builder, sig.args[0], args[0],
-                   context.cast(builder, args[1], sig.args[1], types.intp))
-        v = context.cast(builder, args[2], sig.args[2], types.int64)
+        ptr, (v,) = _operands(context, builder, sig, args)
         return builder.atomic_rmw("add", ptr, v, "seq_cst")
 
     return types.int64(arr, idx, val), codegen
@@ -86,15 +87,11 @@ def atomic_add(typingctx, arr, idx, val):
 @intrinsic
 def atomic_cas(typingctx, arr, idx, old, new):
     """If ``arr[idx] == old`` set it to ``new``, atomically; returns whether it did."""
-    if (not _check(arr, idx) or not isinstance(old, types.Integer)
-            or not isinstance(new, types.Integer)):
+    if not _check(arr, idx, old, new):
         return None
 
     def codegen(context, builder, sig, args):
-        ptr = _ptr(context, builder, sig.args[0], args[0],
-                   context.cast(builder, args[1], sig.args[1], types.intp))
-        o = context.cast(builder, args[2], sig.args[2], types.int64)
-        n = context.cast(builder, args[3], sig.args[3], types.int64)
+        ptr, (o, n) = _operands(context, builder, sig, args)
         res = builder.cmpxchg(ptr, o, n, "seq_cst", "seq_cst")
         return builder.extract_value(res, 1)
 
