@@ -18,7 +18,8 @@ import os
 # aborts on concurrent launches from several Python threads, e.g. dask workers) spins at every
 # barrier for ~300,000 iterations before it sleeps. On a busy machine a spinning thread burns
 # the time slice that the thread it waits for needs: two threads ran 10x slower than one
-# (issue 15). Passive waiting yields at once. Read by libgomp when it loads (at numba's first
+# (issue 15; the DEM step has since left the threading layer: dem/_kernels/integrate.py runs
+# its own threads). Passive waiting yields at once. Read by libgomp when it loads (at numba's first
 # parallel launch), so set here, before any kernel runs; a user's own setting wins.
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
