@@ -14,6 +14,9 @@ Two passes per chunk:
 The state lives in two small arrays carried from chunk to chunk (see ``ST_*`` / ``SF_*``), which
 is what makes any chunking give the same hits as the whole array.
 
+Every kernel allocates nothing and is compiled without reference counting (``_nrt=False``,
+see :mod:`aekit._numba`); the small helpers are inlined into the state machine.
+
 Float bit trick: for IEEE floats with the sign bit cleared, the integer order of the bit patterns
 is the order of the values, and every NaN pattern is above +inf. So ``max(bits & ~sign) >=
 bits(threshold)`` flags a block that has a crossing, an infinity or a NaN, exactly.
@@ -23,6 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from aekit._intrinsics import fma, prefetch, square_is_exact
 from aekit._numba import njit
 
 # --- integer state (int64 array) -------------------------------------------------------------
@@ -47,6 +51,10 @@ SF_S2_LAST = 1      # sum of x^2 over [first, last] (raw units; kept when apos >
 SF_S1_LAST = 2      # sum of |x| over [first, last]
 SF_AMAX = 3         # largest |x| of the open hit (the amplitude, whatever the PDT)
 SF_SIZE = 4
+
+#: How far ahead of the in-hit unit the detector asks for the samples (bytes; see
+#: :func:`aekit._intrinsics.prefetch`).
+PREFETCH_BYTES = 8192
 
 #: Lanes of the running sums (a power of two): sample ``g`` goes to lane ``g % LANES``.
 LANES = 32
@@ -78,7 +86,7 @@ STATUS_FULL = 1
 STATUS_NONFINITE = 2
 
 
-@njit
+@njit(_nrt=False)
 def scan_bits32(xu, tbits, flags, B, b0, b1):
     """Flag blocks ``b0..b1-1`` of a float32 chunk viewed as uint32 (see module docstring)."""
     n = xu.size
@@ -94,7 +102,7 @@ def scan_bits32(xu, tbits, flags, B, b0, b1):
         flags[b] = m >= tbits
 
 
-@njit
+@njit(_nrt=False)
 def scan_bits64(xu, tbits, flags, B, b0, b1):
     """Flag blocks of a float64 chunk viewed as uint64."""
     n = xu.size
@@ -110,7 +118,7 @@ def scan_bits64(xu, tbits, flags, B, b0, b1):
         flags[b] = m >= tbits
 
 
-@njit
+@njit(_nrt=False)
 def scan_int(x, hi, lo, flags, B, b0, b1):
     """Flag blocks of an integer chunk: any ``x >= hi`` or ``x <= lo`` (hi, lo as int64)."""
     n = x.size
@@ -140,7 +148,7 @@ def _lane_sums_one_by_one(x, a, b, g0, msk, acc2, acc1, mask):
         acc1[ln] += abs(v)
 
 
-@njit
+@njit(_nrt=False)
 def lane_sums(x, a, b, g0, acc2, acc1, mask):
     """Add the samples ``x[a:b]`` (``x[0]`` has index ``g0`` on the lanes' counter: the
     recording's sample counter, ``start_index`` + the detector's own index) to the lane sums.
@@ -171,7 +179,11 @@ def lane_sums(x, a, b, g0, acc2, acc1, mask):
         # four groups per pass over the lanes: each lane still adds its four samples in index
         # order (the same bits as one group at a time), but the lanes are loaded and stored once
         # per 4 L samples, and the vectorised loop's set-up is paid once per 4 L samples too
-        # (0.23 -> 0.16 ns per sample in L1, benchmarks/bench_detect.py's dense signal)
+        # (0.23 -> 0.16 ns per sample in L1, benchmarks/bench_detect.py's dense signal). More
+        # groups per pass exceed LLVM's limit of run-time alias checks and lose the vectors.
+        # Where a square is exact (float32 and 16-bit samples) s + x^2 is one fused
+        # multiply-add, the same number in one instruction.
+        exact = square_is_exact(x)
         q = 0
         while q + 4 <= ng:
             s0 = k + q * L
@@ -184,7 +196,10 @@ def lane_sums(x, a, b, g0, acc2, acc1, mask):
                 v1 = np.float64(b1[ln])
                 v2 = np.float64(b2[ln])
                 v3 = np.float64(b3[ln])
-                acc2[ln] = (((acc2[ln] + v0 * v0) + v1 * v1) + v2 * v2) + v3 * v3
+                if exact:
+                    acc2[ln] = fma(v3, v3, fma(v2, v2, fma(v1, v1, fma(v0, v0, acc2[ln]))))
+                else:
+                    acc2[ln] = (((acc2[ln] + v0 * v0) + v1 * v1) + v2 * v2) + v3 * v3
                 acc1[ln] = (((acc1[ln] + abs(v0)) + abs(v1)) + abs(v2)) + abs(v3)
             q += 4
         while q < ng:
@@ -197,7 +212,7 @@ def lane_sums(x, a, b, g0, acc2, acc1, mask):
     _lane_sums_one_by_one(x, k + ng * L, b, g0, msk, acc2, acc1, mask)
 
 
-@njit
+@njit(_nrt=False)
 def lane_total(acc, tmp):
     """The lanes' total in a fixed pairwise order: ``(a0+a1)+(a2+a3)...`` level by level."""
     w = acc.size
@@ -210,7 +225,7 @@ def lane_total(acc, tmp):
     return tmp[0]
 
 
-@njit
+@njit(inline="always")
 def key_of(x, xk, isint, kmask, k):
     """Magnitude key of sample ``k``: ordered like ``|x|`` (floats: the sign-cleared bit pattern,
     so NaN and inf sort above every finite value; integers: ``|x|`` as int64)."""
@@ -219,50 +234,50 @@ def key_of(x, xk, isint, kmask, k):
     return np.int64(xk[k] & kmask)
 
 
-@njit
+@njit(inline="always")
 def _stats_bits(xk, s, e, kmask, hik, pa0):
+    # one pass: the largest key and the rising edges of key >= hik
     blk = xk[s:e]
     m = e - s
     mx = blk[0] & kmask
-    for k in range(m):
+    cnt = np.int64(1 if (blk[0] >= hik and pa0 == 0) else 0)
+    for k in range(1, m):
         u = blk[k] & kmask
         mx = u if u > mx else mx
-    cnt = 1 if (blk[0] >= hik and pa0 == 0) else 0
-    for k in range(1, m):
-        cnt += (blk[k] >= hik) & (blk[k - 1] < hik)
+        cnt += np.int64(1) if (blk[k] >= hik) & (blk[k - 1] < hik) else np.int64(0)
     return np.int64(mx), cnt
 
 
-@njit
+@njit(inline="always")
 def _stats_bits32(xk, s, e, kmask, hik, pa0):
-    # as _stats_bits, reducing in int32 (8 lanes per 256-bit register instead of 4)
+    # as _stats_bits in int32 throughout: numba widens int32 arithmetic to int64, so the count
+    # is cast back after every add; LLVM then keeps 8 lanes per 256-bit register, not 4
     blk = xk[s:e]
     m = e - s
-    mx = np.int32(0)
-    for k in range(m):
-        u = np.int32(blk[k] & kmask)
-        mx = u if u > mx else mx
+    mx = np.int32(blk[0] & kmask)
     cnt = np.int32(1 if (blk[0] >= hik and pa0 == 0) else 0)
     for k in range(1, m):
-        cnt += np.int32((blk[k] >= hik) & (blk[k - 1] < hik))
+        u = np.int32(blk[k] & kmask)
+        mx = u if u > mx else mx
+        c = np.int32(1) if (blk[k] >= hik) & (blk[k - 1] < hik) else np.int32(0)
+        cnt = np.int32(cnt + c)
     return np.int64(mx), np.int64(cnt)
 
 
-@njit
+@njit(inline="always")
 def _stats_int(x, s, e, hi, pa0):
     blk = x[s:e]
     m = e - s
     mx = abs(np.int64(blk[0]))
-    for k in range(m):
+    cnt = np.int64(1 if (blk[0] >= hi and pa0 == 0) else 0)
+    for k in range(1, m):
         u = abs(np.int64(blk[k]))
         mx = u if u > mx else mx
-    cnt = 1 if (blk[0] >= hi and pa0 == 0) else 0
-    for k in range(1, m):
-        cnt += (blk[k] >= hi) & (blk[k - 1] < hi)
+        cnt += np.int64(1) if (blk[k] >= hi) & (blk[k - 1] < hi) else np.int64(0)
     return mx, cnt
 
 
-@njit
+@njit(inline="always")
 def unit_stats(x, xk, isint, kmask, hik, hi, s, e, pa0):
     """``(largest magnitude key, positive crossings)`` over ``x[s:e]``: two integer reductions
     that LLVM vectorises (``pa0``: whether ``x[s-1] >= +threshold``)."""
@@ -273,7 +288,7 @@ def unit_stats(x, xk, isint, kmask, hik, hi, s, e, pa0):
     return _stats_bits(xk, s, e, kmask, hik, pa0)
 
 
-@njit
+@njit(_nrt=False)
 def block_flag(x, xk, isint, kmask, hik, hi, lo, s, e):
     """1 if ``x[s:e]`` has a crossing or a non-finite sample (the scan's flag, on demand)."""
     if isint:
@@ -299,7 +314,7 @@ def block_flag(x, xk, isint, kmask, hik, hi, lo, s, e):
     return 1 if m >= hik else 0
 
 
-@njit
+@njit(_nrt=False)
 def next_flagged(x, xk, isint, kmask, hik, hi, lo, b, nb, B, flags):
     """The first block ``>= b`` (of ``nb``) whose flag is set, scanning unknown flags (2) on the
     way in one tight loop (the up-front scan's loop, run lazily outside hits only)."""
@@ -315,7 +330,7 @@ def next_flagged(x, xk, isint, kmask, hik, hi, lo, b, nb, B, flags):
     return nb
 
 
-@njit
+@njit(_nrt=False)
 def process_chunk(x, xk, isint, kmask, hik, infk, flags, B, g0, start, par, hi, lo, sat, st,
                   sf, lanes, out_i, out_f):
     """Run the hit state machine over ``x[start:]`` (global index of ``x[0]`` is ``g0``).
@@ -358,6 +373,9 @@ def process_chunk(x, xk, isint, kmask, hik, infk, flags, B, g0, start, par, hi, 
     acc1 = lanes[LN_S1]
     tmp = lanes[LN_TMP]
     galign = ~np.int64(acc2.size - 1)
+    galign4 = ~np.int64(4 * acc2.size - 1)
+    pfl = max(64 // x.itemsize, 1)      # samples per cache line
+    pfd = PREFETCH_BYTES // x.itemsize
 
     in_hit = st[ST_IN_HIT]
     first = st[ST_FIRST]
@@ -381,6 +399,8 @@ def process_chunk(x, xk, isint, kmask, hik, infk, flags, B, g0, start, par, hi, 
     status = STATUS_DONE
     j = start
     slow_end = -1   # local index up to which samples go one by one (a unit's fast try failed)
+    sub_end = -1    # local index up to which the units are single lane groups (a unit failed)
+    sub = min(acc2.size, unit)
     while j < n:
         if n_out >= cap:
             status = STATUS_FULL
@@ -401,7 +421,28 @@ def process_chunk(x, xk, isint, kmask, hik, infk, flags, B, g0, start, par, hi, 
                     j = stop if stop <= e else e
                     continue
                 if j >= slow_end:
-                    e2 = min(j + unit, e)
+                    if j < sub_end:
+                        # a unit failed: its lane groups are tried one by one, so that only
+                        # the group where something happens goes sample by sample
+                        e2 = min(((gl + j + sub) & galign) - gl, j + sub, sub_end)
+                    else:
+                        # a unit ends on a lane group (the lane sums then start aligned), not
+                        # at the block's end: a unit may run into the next block
+                        e2 = min(((gl + j + unit) & galign) - gl, n)
+                        if e2 <= j:
+                            e2 = min(j + unit, n)
+                    if maxdur >= 0:
+                        # a unit stops where max duration ends: a crossing beyond it cuts the
+                        # hit, so the unit before it can still be taken whole
+                        md_end = first + maxdur + 1 - g0
+                        if j < md_end < e2:
+                            e2 = md_end
+                    # ask for the samples one prefetch distance ahead of this unit, a line at
+                    # a time (the next units' reads then find them in cache)
+                    p = j + pfd
+                    while p < e2 + pfd:
+                        prefetch(x, p)
+                        p += pfl
                     mx, cnt = unit_stats(x, xk, isint, kmask, hik, hi, j, e2, prev_above)
                     if mx < hik:
                         # no crossing (and nothing non-finite: those keys are above hik)
@@ -416,8 +457,29 @@ def process_chunk(x, xk, isint, kmask, hik, infk, flags, B, g0, start, par, hi, 
                         fc = j
                         while key_of(x, xk, isint, kmask, fc) < hik:
                             fc += 1
-                        if g0 + fc - last <= hdt and (maxdur < 0 or g0 + lc - first <= maxdur) \
-                                and not (mx > pvk and (pdt < 0 or g - peak <= pdt)):
+                        if g0 + fc - last <= hdt and (maxdur < 0 or g0 + lc - first <= maxdur):
+                            if mx > pvk and (pdt < 0 or g - peak <= pdt):
+                                # the peak moves in this unit: walk its new highs while the
+                                # PDT runs (each restarts it; without PDT the first sample of
+                                # the largest magnitude), then the counts up to the peak
+                                k = j
+                                if pdt < 0:
+                                    while key_of(x, xk, isint, kmask, k) != mx:
+                                        k += 1
+                                    peak = g0 + k
+                                    pvk = mx
+                                else:
+                                    while k < e2 and g0 + k - peak <= pdt:
+                                        kk = key_of(x, xk, isint, kmask, k)
+                                        if kk > pvk:
+                                            pvk = kk
+                                            peak = g0 + k
+                                        k += 1
+                                if peak >= g:      # it moved (the PDT may end first)
+                                    pv = abs(np.float64(x[peak - g0]))
+                                    _, c2 = unit_stats(x, xk, isint, kmask, hik, hi, j,
+                                                       peak - g0 + 1, prev_above)
+                                    ctp = counts + c2
                             counts += cnt
                             last = g0 + lc
                             if mx > amk:
@@ -429,12 +491,17 @@ def process_chunk(x, xk, isint, kmask, hik, infk, flags, B, g0, start, par, hi, 
                                 if amax >= sat:
                                     satf = 1
                             prev_above = 1 if x[e2 - 1] >= hi else 0
-                            na = ((last + 1 + par[P_LANE0]) & galign) - par[P_LANE0]
+                            # the lanes follow the hit in whole passes of four groups (the
+                            # four-group loop of lane_sums, no single groups in between)
+                            na = ((last + 1 + par[P_LANE0]) & galign4) - par[P_LANE0]
                             if na > apos:
                                 lane_sums(x, apos - g0, na - g0, gl, acc2, acc1, mask)
                                 apos = na
                             j = e2
                             continue
+                    if e2 - j > sub:
+                        sub_end = e2
+                        continue
                     slow_end = e2
                 # one sample at a time
                 v = x[j]
@@ -575,7 +642,7 @@ def process_chunk(x, xk, isint, kmask, hik, infk, flags, B, g0, start, par, hi, 
     return n_out, status, j
 
 
-@njit
+@njit(_nrt=False)
 def fill_spectrum_rows(rows, x, g0, tb, tb_start, starts, lens, dc_eps, dc, scratch):
     """Fill each row of ``rows`` (``(k, nfft)`` float64) with one hit's spectrum window minus its
     mean, zero-padded, straight from the samples: row ``r`` takes the global samples
@@ -657,7 +724,7 @@ def fill_spectrum_rows(rows, x, g0, tb, tb_start, starts, lens, dc_eps, dc, scra
         row[m:nfft] = 0.0
 
 
-@njit
+@njit(_nrt=False)
 def peak_centroid(spec, df, power, fp, fc, mag):
     """Per row of an rfft ``spec``: the frequency of the first bin of largest magnitude and the
     centroid weighted by ``|X|`` (``power`` false) or ``|X|^2``; NaN when the spectrum is 0.

@@ -1,0 +1,104 @@
+"""The in-hit fast path on long hits against the naive reference (tests/naive_detect.py).
+
+With HDT of more than 64 samples the state machine takes an open hit in units of up to HDT
+samples (aligned to the 32-sample lane groups), retries a failed unit one lane group at a time,
+stops a unit where max duration ends and walks a moving PDT peak inside a unit instead of going
+sample by sample (``aekit/hits/_kernels.py``, ``process_chunk``). The property tests of
+``test_detect_property.py`` use HDT of at most 30 samples, where a unit is never longer than a
+lane group; these draw long hits whose peaks move (growing envelopes), hits cut by max duration
+in the middle of a unit, and every chunking, and check each hit against the reference.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from aekit.catalogue import make_catalogue
+from aekit.hits import HitDetector, detect
+from naive_detect import naive_detect
+
+FS = 1e6
+
+params = st.fixed_dictionaries({
+    "hdt": st.integers(33, 400),
+    "pdt": st.one_of(st.none(), st.integers(0, 300)),
+    "hlt": st.integers(0, 500),
+    "extra": st.one_of(st.none(), st.integers(0, 3000)),     # max_duration - hdt
+    "origin": st.sampled_from(["hdt", "last"]),
+})
+
+
+@st.composite
+def long_hits(draw):
+    """Signals whose hits are hundreds to thousands of samples long (threshold 1)."""
+    n = draw(st.integers(600, 9000))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    kind = draw(st.sampled_from(["am", "bursts", "noise32", "int16"]))
+    t = np.arange(n)
+    if kind == "am":
+        # a carrier of 4-12 samples per period under a slow envelope that rises and falls
+        # (the peak moves many times in a hit), plus noise
+        period = draw(st.floats(4.0, 12.0))
+        env = 1.0 + 1.5 * np.sin(2 * np.pi * t / draw(st.floats(300.0, 5000.0))) ** 2
+        x = env * np.sin(2 * np.pi * t / period) * draw(st.floats(0.6, 2.0))
+        x += rng.standard_normal(n) * 0.2
+    elif kind == "bursts":
+        # decaying bursts (rising for a few periods first) at random places
+        x = rng.standard_normal(n) * 0.05
+        for s in rng.integers(0, n, draw(st.integers(1, 12))):
+            m = min(int(rng.integers(50, 2000)), n - s)
+            u = np.arange(m)
+            shape = np.minimum(u / 40.0, 1.0) * np.exp(-u / rng.uniform(50, 800))
+            x[s:s + m] += rng.uniform(1.0, 6.0) * shape * np.sin(2 * np.pi * u / rng.uniform(4, 15))
+    elif kind == "noise32":
+        x = (rng.standard_normal(n) * draw(st.floats(0.5, 2.0))).astype(np.float32)
+    else:
+        x = (np.sin(2 * np.pi * t / 9.0) * (2 + (t // 700) % 4) + rng.integers(-1, 2, n)
+             ).astype(np.int16)
+    return x
+
+
+def _kwargs(p):
+    md = None if p["extra"] is None else p["hdt"] + p["extra"]
+    return dict(hdt=f"{p['hdt']} samples",
+                pdt=None if p["pdt"] is None else f"{p['pdt']} samples",
+                hlt=f"{p['hlt']} samples",
+                max_duration=None if md is None else f"{md} samples",
+                hlt_origin=p["origin"]), md
+
+
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(x=long_hits(), p=params, chunk=st.sampled_from([97, 1000, 4096, 1 << 20]))
+def test_long_hits_equal_the_naive_reference(x, p, chunk):
+    kw, md = _kwargs(p)
+    thr = 1.0
+    cat = detect(x, thr, sampling_rate=FS, spectra=False, chunk_size=chunk, **kw)
+    ref = naive_detect(x, thr, fs=FS, hdt=p["hdt"], pdt=p["pdt"], hlt=p["hlt"],
+                       max_duration=md, hlt_origin=p["origin"])
+    assert len(cat) == len(ref)
+    for c in ("step", "counts", "counts_to_peak", "cut"):
+        assert cat[c].tolist() == [r[c] for r in ref], c
+    for c in ("amplitude", "rise_time", "duration", "energy", "signal_strength", "rms"):
+        np.testing.assert_allclose(cat[c].to_numpy(float), [r[c] for r in ref], rtol=1e-12,
+                                   err_msg=c)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(x=long_hits(), p=params, cuts=st.lists(st.integers(0, 9000), max_size=8))
+def test_long_hits_any_chunking_gives_identical_catalogue(x, p, cuts):
+    kw, _ = _kwargs(p)
+    whole = pd.DataFrame(detect(x, 1.0, sampling_rate=FS, **kw))
+    det = HitDetector(1.0, sampling_rate=FS, **kw)
+    edges = sorted({0, x.size, *[c for c in cuts if c <= x.size]})
+    parts = [det._feed_cols(x[a:b]) for a, b in zip(edges[:-1], edges[1:])]
+    parts.append(det._flush_cols())
+    parts = [q for q in parts if q is not None]
+    if not parts:
+        assert len(whole) == 0
+        return
+    cols = {c: np.concatenate([q[c] for q in parts]) for c in parts[0]}
+    got = pd.DataFrame(make_catalogue(cols, source="detected"))
+    pd.testing.assert_frame_equal(got, whole, check_exact=True)
