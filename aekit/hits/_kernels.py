@@ -583,8 +583,11 @@ def process_chunk(x, xk, isint, kmask, hik, infk, flags, B, g0, start, par, hi, 
                     continue
                 above = v >= hi
                 if (above or v <= lo) and g0 + j >= rearm:
-                    # first crossing: a new hit
+                    # first crossing: a new hit (which the last one's failed unit, if any,
+                    # does not concern: its units start whole)
                     in_hit = 1
+                    slow_end = -1
+                    sub_end = -1
                     first = g0 + j
                     last = first
                     peak = first
@@ -661,14 +664,25 @@ def fill_spectrum_rows(rows, x, g0, tb, tb_start, starts, lens, dc_eps, dc, scra
     ssum = scratch[0]
     shi = scratch[1]
     slo = scratch[2]
+    pfl = max(64 // x.itemsize, 1)
     for r in range(rows.shape[0]):
         row = rows[r]
         s = starts[r]
         m = lens[r]
+        if r + 1 < rows.shape[0]:
+            # the next row's samples are elsewhere in the chunk (a hit's start, read long
+            # ago): ask for them now, so that this row's work hides their latency
+            p = max(starts[r + 1] - g0, 0)
+            pe = min(p + lens[r + 1], x.size)
+            while p < pe:
+                prefetch(x, p)
+                p += pfl
         nt = min(max(g0 - s, 0), m)          # samples from the tail
+        src = tb[s - tb_start:s - tb_start + nt]     # a slice: unit stride, no index checks
+        head = row[:nt]
         for i in range(nt):
-            v = tb[s - tb_start + i]
-            row[i] = v if abs(v) < inf else 0.0
+            v = src[i]
+            head[i] = v if abs(v) < inf else 0.0
         xs = s + nt - g0
         seg = x[xs:xs + m - nt]
         out = row[nt:m]

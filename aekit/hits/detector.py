@@ -54,7 +54,7 @@ HIT_COLUMNS = ("time", "step", "channel", "amplitude", "amplitude_db", "rise_tim
 _BLOCK = 512            # samples per scan block
 _OUT_CAP = 4096         # hits per kernel call before it returns to empty its buffer
 _DEFAULT_CHUNK = 1 << 23
-_SPECTRUM_BATCH = 1 << 21   # float64 elements per batched FFT call (16 MiB)
+_SPECTRUM_BATCH = 1 << 16   # float64 elements per batched FFT call (512 KiB: the rows stay in L2)
 _INT_KINDS = "i"
 _DC_EPS = 64 * np.finfo(np.float64).eps   # AC below this fraction of the peak: pure DC
 
@@ -275,6 +275,7 @@ class HitDetector:
         self._sf = np.zeros(K.SF_SIZE, dtype=np.float64)
         self._lanes = np.zeros((K.LANE_ROWS, K.LANES), dtype=np.float64)
         self._rows = np.zeros(0)          # spectrum rows, reused from call to call
+        self._spec = np.zeros(0, dtype=np.complex128)   # their spectra, reused too
         self._scratch = np.zeros((3, K.LANES))
         # output buffers: np.empty (not zeros) so that a detector costs no page faults up front
         # (a Stream of many short traces builds one per trace)
@@ -542,6 +543,7 @@ class HitDetector:
         st[K.ST_IN_HIT] = 0
         waves, spec = self._waveforms(oi, np.zeros(0), self._g)
         self._tb, self._tb_len, self._rows = np.zeros(0), 0, np.zeros(0)
+        self._spec = np.zeros(0, dtype=np.complex128)
         return self._columns(oi, of, waves, spec)
 
     @property
@@ -706,7 +708,10 @@ class HitDetector:
                 # window that is nothing but DC (up to the rounding of its mean) has no spectrum
                 K.fill_spectrum_rows(rows, x, g0, tb, self._tb_start, first[sel], lens[sel],
                                      _DC_EPS, dc, self._scratch)
-                fp, fc = spectral_rows(rows, self.sampling_rate, self.centroid)
+                nb = sel.size * (nfft // 2 + 1)
+                if self._spec.size < nb:
+                    self._spec = np.empty(max(nb, 2 * self._spec.size), dtype=np.complex128)
+                fp, fc = spectral_rows(rows, self.sampling_rate, self.centroid, self._spec)
                 fp[dc] = np.nan
                 fc[dc] = np.nan
                 fpk[sel], fcg[sel] = fp, fc

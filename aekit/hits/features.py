@@ -40,6 +40,9 @@ import numpy as np
 from aekit.errors import ParameterError
 from aekit.hits import _kernels as K
 
+#: numpy's FFT takes an output array from numpy 2.0 on
+_RFFT_OUT = np.lib.NumpyVersion(np.__version__) >= "2.0.0"
+
 __all__ = ["parse_time", "parse_threshold", "spectral_features", "spectral_rows", "next_pow2",
            "EU"]
 
@@ -277,13 +280,15 @@ def spectral_features(w: np.ndarray, sampling_rate: float,
     return float(fp[0]), float(fc[0])
 
 
-def spectral_rows(rows: np.ndarray, sampling_rate: float,
-                  centroid: str = "magnitude") -> tuple[np.ndarray, np.ndarray]:
+def spectral_rows(rows: np.ndarray, sampling_rate: float, centroid: str = "magnitude",
+                  work: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """:func:`spectral_features` of each row of a ``(k, nfft)`` array of zero-padded waveforms.
 
     Every step works row by row (one FFT per row, reductions along the row), so a row gives the
     same bits whatever other rows share the call: the detector's features do not depend on how
-    the hits were grouped.
+    the hits were grouped. ``work``: an optional complex128 buffer of at least
+    ``k * (nfft // 2 + 1)`` elements for the spectra, reused from call to call (a fresh array
+    of megabytes per call costs its page faults again each time).
     """
     if centroid == "power":
         power = True
@@ -292,7 +297,11 @@ def spectral_rows(rows: np.ndarray, sampling_rate: float,
     else:
         raise ParameterError("centroid", centroid, "must be 'magnitude' or 'power'")
     nfft = rows.shape[1]
-    spec = np.fft.rfft(rows, axis=1)
+    nb = nfft // 2 + 1
+    if work is not None and _RFFT_OUT and work.size >= rows.shape[0] * nb:
+        spec = np.fft.rfft(rows, axis=1, out=work[:rows.shape[0] * nb].reshape(rows.shape[0], nb))
+    else:
+        spec = np.fft.rfft(rows, axis=1)
     fp = np.empty(rows.shape[0])
     fc = np.empty(rows.shape[0])
     # per row: magnitudes, first maximum and weighted sums, in a kernel
