@@ -17,7 +17,9 @@ time with ``--wall``; with 2 threads the CPU time adds both threads.
 2. Dense: a real-like bearing signal (500 kHz carrier band of narrow-band noise, amplitude
    modulated at the shaft rate, plus impacts) where hits cover > 50 % of the samples: aekit with
    all features (exact spectra, spectra on a 4096- and a 1024-sample window) and without
-   spectra, one core; each case against issue 14's target (4x ``np.max``, same run).
+   spectra, one core; each case against issue 14's target (4x ``np.max``, same run). Hits are
+   cut at 100 ms (50,000 samples, the issue's case) and, in a second table (``dense-short``,
+   2e7 samples), at 4 ms (2,000-sample hits: ten thousand hits, each with its own FFT).
 3. Many short traces: a Stream of 1 ms records (the per-call and per-trace cost); ns per sample
    and per trace, and the fixed cost of one ``detect`` call on 100 samples.
 4. Streaming cost: ``HitDetector.feed`` in chunks of 1, 64 and 4096 samples inside one long hit:
@@ -32,7 +34,7 @@ time with ``--wall``; with 2 threads the CPU time adds both threads.
    averages of segments spread over the hit; peak, centroid and partial powers), in numpy, the
    first-window one checked against the detector.
 
-``--parts`` picks the tables (default: 1-4; 5 unless ``--no-memory``/``--quick``/``--smoke``).
+``--parts`` picks the tables (default: 1-4 with both dense tables; 5 unless ``--no-memory``/``--quick``/``--smoke``).
 """
 
 from __future__ import annotations
@@ -182,27 +184,41 @@ def make_dense(n: int, fs: float = 5e5, seed: int = 0) -> np.ndarray:
     return out
 
 
-def bench_dense(n: int, repeat: int) -> dict:
+def bench_dense(n: int, repeat: int, max_duration: str = "100ms",
+                windows: tuple[int, ...] = (4096, 1024)) -> dict:
+    """The dense bearing-like signal, hits cut at ``max_duration`` (100 ms: 50,000-sample hits,
+    the issue's case; 4 ms: 2,000-sample hits, many hits, each with its own FFT)."""
     from aekit.core import Trace
     from aekit.hits import detect
 
     fs = 5e5
     x = make_dense(n, fs)
     tr = Trace(x, sampling_rate=fs, units="V", channel="1")
-    params = dict(pdt="200us", hdt="800us", hlt="1000us", max_duration="100ms", threads=1)
+    params = dict(pdt="200us", hdt="800us", hlt="1000us", max_duration=max_duration, threads=1)
     detect(tr.slice(0, 2e-2), "50dB", **params)
     cat = detect(tr, "50dB", **params, spectra=False)
     cover = float((cat.duration.sum() * fs + len(cat)) / n)
-    cases = {
-        "np.max float32": lambda: np.max(x),
-        "aekit, all features, exact spectra": lambda: detect(tr, "50dB", **params),
-        "aekit, all features, spectra on 4096 samples": (
-            lambda: detect(tr, "50dB", spectrum_window="4096 samples", **params)),
-        "aekit, all features, spectra on 1024 samples": (
-            lambda: detect(tr, "50dB", spectrum_window="1024 samples", **params)),
-        "aekit, no spectra": lambda: detect(tr, "50dB", spectra=False, **params),
-    }
-    return {"n": n, "fs": fs, "hits": len(cat), "cover": cover,
+    cases = {"np.max float32": lambda: np.max(x),
+             "aekit, all features, exact spectra": lambda: detect(tr, "50dB", **params)}
+    for w in windows:
+        cases[f"aekit, all features, spectra on {w} samples"] = (
+            lambda w=w: detect(tr, "50dB", spectrum_window=f"{w} samples", **params))
+    cases["aekit, no spectra"] = lambda: detect(tr, "50dB", spectra=False, **params)
+    # each bounded window's error against the exact spectrum, hit for hit (|relative error|,
+    # median / max over the hits longer than the window)
+    exact = detect(tr, "50dB", **params)
+    errors = {}
+    for w in windows:
+        c = detect(tr, "50dB", spectrum_window=f"{w} samples", **params)
+        longer = (np.round(exact.duration.to_numpy() * fs) + 1) > w
+        e = {}
+        for col in ("frequency_peak", "frequency_centroid"):
+            a, b = c[col].to_numpy(float)[longer], exact[col].to_numpy(float)[longer]
+            rel = np.abs(a - b) / b
+            e[col] = (float(np.median(rel)), float(rel.max())) if rel.size else (0.0, 0.0)
+        errors[f"aekit, all features, spectra on {w} samples"] = e
+    return {"n": n, "fs": fs, "hits": len(cat), "cover": cover, "max_duration": max_duration,
+            "mean_hit_samples": float(cat.duration.mean() * fs + 1), "errors": errors,
             "times": interleaved(cases, repeat)}
 
 
@@ -515,7 +531,7 @@ def main(argv=None) -> int:
     ap.add_argument("--json", default=None, help="also write the results here")
     ap.add_argument("--memory-only", action="store_true", help="only the streaming test")
     ap.add_argument("--no-memory", action="store_true", help="skip the 4 GiB streaming test")
-    ap.add_argument("--parts", default="speed,dense,short,streaming",
+    ap.add_argument("--parts", default="speed,dense,dense-short,short,streaming",
                     help="comma-separated tables to run (speed = the sparse table; 'spectra': "
                          "the bounded-window spectra against the exact ones and the DTA "
                          "hardware, not timed)")
@@ -545,6 +561,8 @@ def main(argv=None) -> int:
         res["speed"] = bench_speed(n, n_hits, repeat)
     if "dense" in parts:
         res["dense"] = bench_dense(dense_n, repeat)
+    if "dense-short" in parts:
+        res["dense_short"] = bench_dense(min(dense_n, int(2e7)), repeat, "4ms", (1024, 256))
     if "short" in parts:
         res["short"] = bench_many_short(*short, repeat)
     if "streaming" in parts:
@@ -568,6 +586,8 @@ def report(res: dict, n: int) -> None:
         _report_sparse(res, n)
     if "dense" in res:
         _report_dense(res)
+    if "dense_short" in res:
+        _report_dense(res, "dense_short")
     if "short" in res:
         _report_short(res)
     if "streaming" in res or "memory" in res:
@@ -592,17 +612,22 @@ def _report_sparse(res: dict, n: int) -> None:
               f"{ob / t[f'aekit float32 {th} thread(s)']:.1f}x")
 
 
-def _report_dense(res: dict) -> None:
-    d = res["dense"]
+def _report_dense(res: dict, key: str = "dense") -> None:
+    d = res[key]
     t = d["times"]
-    print(f"\n2. dense: {d['n']:.3g} samples at {d['fs'] / 1e3:g} kHz, {d['hits']} hits covering "
-          f"{100 * d['cover']:.0f} % of the samples")
+    print(f"\n2. {key.replace('_', ', ')}: {d['n']:.3g} samples at {d['fs'] / 1e3:g} kHz, "
+          f"{d['hits']} hits of {d['mean_hit_samples']:.0f} samples on average (max duration "
+          f"{d['max_duration']}) covering {100 * d['cover']:.0f} % of the samples")
     mx = t["np.max float32"]
     print(f"{'case':48s} {'median s':>10s} {'ns/sample':>10s} {'x np.max':>9s} "
-          f"{'4x target':>10s}")
+          f"{'4x target':>10s}   error against the exact spectrum: peak, centroid "
+          f"(median / max)")
     for k, v in t.items():
         verdict = "-" if k.startswith("np.max") else ("met" if v <= 4 * mx else "not met")
-        print(f"{k:48s} {v:10.4f} {1e9 * v / d['n']:10.2f} {v / mx:9.2f} {verdict:>10s}")
+        err = d.get("errors", {}).get(k)
+        es = "" if err is None else "   " + ", ".join(
+            f"{a:.3g} / {b:.3g}" for a, b in (err["frequency_peak"], err["frequency_centroid"]))
+        print(f"{k:48s} {v:10.4f} {1e9 * v / d['n']:10.2f} {v / mx:9.2f} {verdict:>10s}{es}")
     met = [k for k, v in t.items() if not k.startswith("np.max") and "spectra on" in k
            and v <= 4 * mx]
     print("issue 14's target (all features, spectra included, within 4x np.max on one core): "
