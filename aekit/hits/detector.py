@@ -1044,17 +1044,20 @@ def _batch_short_traces(traces: list, threshold, opts: dict, chunk_size: int, nt
     traces run one by one (long ones, waveforms kept, odd dtypes).
     """
     groups: dict[tuple, list[int]] = {}
-    for i, tr in enumerate(traces):
-        s = tr.stats
-        x = tr.data
-        if not isinstance(x, np.ndarray) or x.ndim != 1 or len(x) > _BATCH_MAX_TRACE or \
+    # the fields straight from each Stats' dict (a Python loop over many traces: the attribute
+    # protocol alone cost microseconds per trace)
+    metas = [tr.stats._d for tr in traces]
+    datas = [tr.data for tr in traces]
+    for i, (d, x) in enumerate(zip(metas, datas)):
+        if not isinstance(x, np.ndarray) or x.ndim != 1 or x.size > _BATCH_MAX_TRACE or \
                 x.dtype.kind not in "fi" or not x.dtype.isnative or isinstance(x, np.memmap):
             continue
-        key = (s.delta, s.units or "", s.calib, s.gain_db, s.get("full_scale"), s.axis,
-               x.dtype.str)
+        key = (d["delta"], d.get("units") or "", d.get("calib"), d.get("gain_db"),
+               d.get("full_scale"), d.get("axis"), x.dtype.str)
         groups.setdefault(key, []).append(i)
     batches = []
     batched: set[int] = set()
+    lanes = K.LANES
     for idx in groups.values():
         if len(idx) < 2:
             continue
@@ -1068,19 +1071,21 @@ def _batch_short_traces(traces: list, threshold, opts: dict, chunk_size: int, nt
         size = 0
         for i in idx:
             tr = traces[i]
+            si = metas[i]["start_index"]
+            m = datas[i].size
             # each trace starts at an offset congruent to its start_index modulo the lane
             # count, so that its sums are added lane by lane as when it is run alone (the
             # lanes follow the sample index on the recording's counter: _kernels.lane_sums)
-            off = size + (tr.stats.start_index - size) % K.LANES
-            if cur and off + len(tr) > chunk_size:
+            off = size + (si - size) % lanes
+            if cur and off + m > chunk_size:
                 batches.append((det, cur))
                 det = HitDetector.for_trace(tr0, threshold, threads=nthreads, start_index=0,
                                             origin_time=0.0, **opts)
                 cur, size = [], 0
-                off = tr.stats.start_index % K.LANES
+                off = si % lanes
             cur.append((tr, off))
-            size = off + len(tr) + gap
-            batched.add(i)
+            size = off + m + gap
+        batched.update(idx)
         if cur:
             batches.append((det, cur))
     rest = [i for i in range(len(traces)) if i not in batched]
@@ -1089,16 +1094,18 @@ def _batch_short_traces(traces: list, threshold, opts: dict, chunk_size: int, nt
 
 def _run_batch(det: HitDetector, members: list, chunk_size: int, bar=None) -> list:
     """:func:`_run_trace` over traces laid end to end (see :func:`_batch_short_traces`)."""
-    gap = det.hdt + det.hlt + 1
     total = members[-1][1] + len(members[-1][0])
     x0 = members[0][0].data
     data = np.zeros(total, dtype=x0.dtype)
+    metas = []
     for tr, off in members:
-        data[off:off + len(tr)] = tr.data
+        x = tr.data
+        data[off:off + x.size] = x
+        metas.append(tr.stats._d)
     offs = np.array([off for _, off in members], dtype=np.int64)
-    starts = np.array([tr.stats.start_index for tr, _ in members], dtype=np.int64)
-    origins = np.array([tr.stats.origin_time for tr, _ in members], dtype=np.float64)
-    chans = np.array([tr.stats.channel for tr, _ in members], dtype=object)
+    starts = np.array([d["start_index"] for d in metas], dtype=np.int64)
+    origins = np.array([d["origin_time"] for d in metas], dtype=np.float64)
+    chans = np.array([d["channel"] for d in metas], dtype=object)
     try:
         parts = _run_trace(det, data, max(chunk_size, total))
     except ParameterError as exc:
@@ -1119,7 +1126,6 @@ def _run_batch(det: HitDetector, members: list, chunk_size: int, bar=None) -> li
                              "samples)") from exc
     if bar is not None:
         bar.update(sum(len(tr) for tr, _ in members))
-    del gap
     for p in parts:
         g = p["step"]                       # start_index 0: the index in the batch
         k = np.searchsorted(offs, g, side="right") - 1
