@@ -148,8 +148,10 @@ class HitDetector:
         Spectra from at most this much of each hit, from its first crossing (``"1024 samples"``,
         ``"1ms"``); ``None`` (default): the whole hit. A bound keeps the cost per hit and the
         samples kept of an open hit bounded on dense signals, as AEwin's FFT features come from
-        the fixed-length waveform record; with ``"1024 samples"`` detection with all features
-        stays within 4x ``np.max`` on one core on a dense signal (``docs/performance.md``). The
+        the fixed-length waveform record; with ``"1024 samples"`` or ``"4096 samples"``
+        detection with all features stays within 4x ``np.max`` on one core on a dense signal of
+        long hits (2.5x and 3.5x with 50,000-sample hits; not with many short hits, where each
+        hit's FFT costs more than the bound: ``docs/performance.md``). The
         default stays the exact whole-hit spectrum: a window of ``W`` samples resolves only
         ``fs / W`` and sees only the start of the hit, so a narrow line that the whole hit
         resolves can drown in a broad band (33 % in peak frequency on a dense bearing-like
@@ -996,9 +998,10 @@ def detect(data: Any, threshold: float | str, *, hdt: float | str,
     for det, members in batched:
         seen = set()
         for tr, _off in members:
-            if tr.stats.channel not in seen:     # one entry per channel of the batch
-                seen.add(tr.stats.channel)
-                entries.append((tr.stats.channel, det))
+            ch = tr.stats._d["channel"]
+            if ch not in seen:     # one entry per channel of the batch
+                seen.add(ch)
+                entries.append((ch, det))
     done: dict[int, dict] = {}
     for ch, d in entries:
         key = ch
@@ -1018,8 +1021,7 @@ def detect(data: Any, threshold: float | str, *, hdt: float | str,
                 "data", f"channel {d.channel!r}",
                 f"its feature units {d._units()} differ from channel {all_dets[0].channel!r}'s "
                 f"{units}; one catalogue holds one set of units: detect them separately")
-    files = sorted({str(tr.stats.get("source_file")) for tr in traces
-                    if tr.stats.get("source_file")})
+    files = sorted({str(f) for f in (tr.stats._d.get("source_file") for tr in traces) if f})
     return _concat(parts, settings, units, files, keep_waveforms)
 
 
