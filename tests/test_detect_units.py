@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -102,3 +103,44 @@ def test_long_hits_any_chunking_gives_identical_catalogue(x, p, cuts):
     cols = {c: np.concatenate([q[c] for q in parts]) for c in parts[0]}
     got = pd.DataFrame(make_catalogue(cols, source="detected"))
     pd.testing.assert_frame_equal(got, whole, check_exact=True)
+
+
+@pytest.mark.parametrize("pdt", [None, 50])
+def test_peak_walk_compares_values_not_keys_for_int64_beyond_2_53(pdt):
+    # 2^53 and 2^53 + 1 are the same float64: sample by sample the later one is no new peak,
+    # though its integer key is larger (found in review of the PDT walk)
+    x = np.zeros(400, np.int64)
+    x[10], x[15], x[20] = 2 ** 53, 2 ** 53 + 1, 5
+    kw = dict(hdt="100 samples", pdt=None if pdt is None else f"{pdt} samples")
+    cat = detect(x, 1.0, sampling_rate=FS, spectra=False, **kw)
+    ref = naive_detect(x, 1.0, fs=FS, hdt=100, pdt=pdt)
+    assert cat.counts_to_peak.tolist() == [r["counts_to_peak"] for r in ref] == [1]
+    assert cat.rise_time.tolist() == [r["rise_time"] for r in ref] == [0.0]
+
+
+@pytest.mark.parametrize("dtypes", [(np.float32, np.float64), (np.int16, np.float64),
+                                    (np.float64, np.float32), (np.float64, np.int16)])
+@pytest.mark.parametrize("pdt", [None, 0, 1000])
+@pytest.mark.parametrize("peak_at", [105, 250])
+def test_a_hit_across_chunks_of_different_dtypes(dtypes, pdt, peak_at):
+    # feed() lets the dtype change between chunks: the open hit's peak and maximum keys are
+    # moved to the new dtype's scale, so the peak and the amplitude are the whole array's
+    n = 600
+    x = np.zeros(n)
+    x[100:300] = np.sin(np.arange(200) / 2.0) * 2.0
+    x[peak_at] = 5.0
+    parts = [x[:200].astype(dtypes[0]), x[200:].astype(dtypes[1])]
+    whole = np.concatenate([p.astype(np.float64) for p in parts])
+    kw = dict(hdt="100 samples", pdt=None if pdt is None else f"{pdt} samples", spectra=False)
+    det = HitDetector(1.0, sampling_rate=FS, **kw)
+    cols = [det._feed_cols(p) for p in parts] + [det._flush_cols()]
+    cols = [c for c in cols if c is not None]
+    got = pd.DataFrame(make_catalogue({k: np.concatenate([c[k] for c in cols]) for k in cols[0]},
+                                      source="detected"))
+    ref = naive_detect(whole, 1.0, fs=FS, hdt=100, pdt=pdt)
+    assert len(got) == len(ref) == 1
+    for c in ("step", "counts", "counts_to_peak"):
+        assert got[c].tolist() == [r[c] for r in ref], c
+    for c in ("amplitude", "rise_time"):
+        np.testing.assert_allclose(got[c].to_numpy(float), [r[c] for r in ref], rtol=1e-12,
+                                   err_msg=c)

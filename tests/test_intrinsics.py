@@ -1,11 +1,11 @@
-"""aekit._intrinsics: fused multiply-add, the exact-square rule and prefetch (a hint only)."""
+"""aekit.hits._intrinsics: fused multiply-add, the exact-square rule and prefetch (a hint only)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from aekit._intrinsics import fma, prefetch, square_is_exact
+from aekit.hits._intrinsics import fma, prefetch, square_is_exact
 from aekit._numba import njit
 
 

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from aekit._intrinsics import fma, prefetch, square_is_exact
+from aekit.hits._intrinsics import fma, prefetch, square_is_exact
 from aekit._numba import njit
 
 # --- integer state (int64 array) -------------------------------------------------------------
@@ -345,15 +345,20 @@ def process_chunk(x, xk, isint, kmask, hik, infk, flags, B, g0, start, par, hi, 
     known): a hit with a sample ``|x| >= sat`` is flagged saturated. ``lanes`` holds the open
     hit's lane sums (:func:`lane_sums`). Finished hits are written to ``out_i``/``out_f``.
 
-    Inside an open hit the samples go in units of at most ``par[P_UNIT] <= HDT`` samples. A unit
-    is first summarised by two vectorised integer reductions (largest magnitude key, positive
-    crossings); it is taken whole when nothing in it is non-finite, its first crossing is within
-    HDT of the hit's last one (gaps inside the unit are shorter than the unit, so shorter than
-    HDT), no crossing passes max duration and the PDT peak cannot move (no sample above the
-    current peak, or the PDT has passed). Otherwise the unit is redone sample by sample. The
-    sums ``x^2``/``|x|`` do not take part in any decision, so they are added afterwards by range
-    (:func:`lane_sums`, in whole aligned groups as the hit goes on, the rest up to the last
-    crossing when the hit ends or the chunk does).
+    Inside an open hit the samples go in units of at most ``par[P_UNIT] <= HDT`` samples,
+    ending on a lane group or where max duration ends. A unit is first summarised by one
+    vectorised integer pass (largest magnitude key, positive crossings); it is taken whole when
+    nothing in it is non-finite, its first crossing is within HDT of the hit's last one (gaps
+    inside the unit are shorter than the unit, so shorter than HDT) and no crossing passes max
+    duration. If the PDT peak can move in it (a key above the peak's while the PDT runs), its
+    new highs are walked in float64 ``|x|`` as sample by sample, and the counts to the new peak
+    are one more integer pass. A unit that fails is tried again one lane group at a time, and a
+    group that fails goes sample by sample. The sums ``x^2``/``|x|`` do not take part in any
+    decision, so they are added afterwards by range (:func:`lane_sums`, in whole passes of four
+    aligned groups as the hit goes on, the rest up to the last crossing when the hit ends or the
+    chunk does). The keys of the open hit's peak and maximum (``ST_PVK``/``ST_AMK``) are lower
+    bounds on this chunk's scale when the dtype changed between chunks (the detector re-keys
+    them): wherever a key says a sample may be larger, the floats decide.
 
     Returns ``(n_out, status, pos)``: ``status`` 0 when the chunk is done, 1 when the output is
     full (call again with ``start=pos``), 2 on a non-finite sample at local index ``pos`` (when
@@ -462,21 +467,18 @@ def process_chunk(x, xk, isint, kmask, hik, infk, flags, B, g0, start, par, hi, 
                                 # the peak moves in this unit: walk its new highs while the
                                 # PDT runs (each restarts it; without PDT the first sample of
                                 # the largest magnitude), then the counts up to the peak
+                                # (in float64 |x|, as sample by sample: the keys only
+                                # filter, since int64 keys beyond 2^53 and the keys of an
+                                # earlier chunk's dtype can order two samples the floats tie)
                                 k = j
-                                if pdt < 0:
-                                    while key_of(x, xk, isint, kmask, k) != mx:
-                                        k += 1
-                                    peak = g0 + k
-                                    pvk = mx
-                                else:
-                                    while k < e2 and g0 + k - peak <= pdt:
-                                        kk = key_of(x, xk, isint, kmask, k)
-                                        if kk > pvk:
-                                            pvk = kk
-                                            peak = g0 + k
-                                        k += 1
+                                while k < e2 and (pdt < 0 or g0 + k - peak <= pdt):
+                                    a = abs(np.float64(x[k]))
+                                    if a > pv:
+                                        pv = a
+                                        pvk = key_of(x, xk, isint, kmask, k)
+                                        peak = g0 + k
+                                    k += 1
                                 if peak >= g:      # it moved (the PDT may end first)
-                                    pv = abs(np.float64(x[peak - g0]))
                                     _, c2 = unit_stats(x, xk, isint, kmask, hik, hi, j,
                                                        peak - g0 + 1, prev_above)
                                     ctp = counts + c2
@@ -486,10 +488,12 @@ def process_chunk(x, xk, isint, kmask, hik, infk, flags, B, g0, start, par, hi, 
                                 k = j
                                 while key_of(x, xk, isint, kmask, k) != mx:
                                     k += 1
-                                amax = abs(np.float64(x[k]))
+                                a = abs(np.float64(x[k]))
+                                if a > amax:    # (amk may be a lower bound: see _feed_cols)
+                                    amax = a
+                                    if amax >= sat:
+                                        satf = 1
                                 amk = mx
-                                if amax >= sat:
-                                    satf = 1
                             prev_above = 1 if x[e2 - 1] >= hi else 0
                             # the lanes follow the hit in whole passes of four groups (the
                             # four-group loop of lane_sums, no single groups in between)

@@ -274,6 +274,7 @@ class HitDetector:
                               1 if self.mask_nonfinite else 0, unit,
                               self.start_index % K.LANES], dtype=np.int64)
         self._st = np.zeros(K.ST_SIZE, dtype=np.int64)
+        self._key_dtype: np.dtype | None = None    # the dtype of the keys in _st
         self._sf = np.zeros(K.SF_SIZE, dtype=np.float64)
         self._lanes = np.zeros((K.LANE_ROWS, K.LANES), dtype=np.float64)
         self._rows = np.zeros(0)          # spectrum rows, reused from call to call
@@ -471,6 +472,14 @@ class HitDetector:
         if x.size == 0:
             return self._columns(np.zeros((0, K.OI_SIZE), np.int64), np.zeros((0, K.OF_SIZE)), [])
         g0 = self._g
+        if self._key_dtype is None or x.dtype != self._key_dtype:   # (dtype == None is float64)
+            if self._key_dtype is not None and self._st[K.ST_IN_HIT]:
+                # the open hit's peak and maximum keys are the last chunk's dtype's: put them
+                # on this one's scale, as lower bounds (the kernel compares |x| as float64
+                # wherever a key says a sample may be larger)
+                self._st[K.ST_PVK] = _key_below(float(self._sf[K.SF_PEAK]), x.dtype)
+                self._st[K.ST_AMK] = _key_below(float(self._sf[K.SF_AMAX]), x.dtype)
+            self._key_dtype = x.dtype
         hi, lo = self._thresholds(x.dtype)
         flags = self._scan(x, hi)
         sat = self._saturation(x.dtype)
@@ -737,6 +746,19 @@ def _keys(x: np.ndarray, hi):
         return (x.view(np.int64), False, np.int64(0x7FFFFFFFFFFFFFFF),
                 np.int64(np.float64(hi).view(np.int64)), np.int64(0x7FF0000000000000))
     return x, True, np.int64(-1), np.int64(hi), np.int64(1 << 62)
+
+
+def _key_below(v: float, dtype: np.dtype) -> int:
+    """The largest magnitude key of ``dtype`` whose value is at most ``v >= 0`` (see
+    :func:`_keys`)."""
+    if dtype == np.float32:
+        f = np.float32(v)
+        if float(f) > v:
+            f = np.nextafter(f, np.float32(0))
+        return int(np.array(f).view(np.int32)) & 0x7FFFFFFF
+    if dtype == np.float64:
+        return int(np.array(v).view(np.int64)) & 0x7FFFFFFFFFFFFFFF
+    return int(math.floor(v))
 
 
 # --- page release for memory-mapped input ------------------------------------------------------

@@ -1,4 +1,7 @@
-"""LLVM intrinsics that numba does not expose, for aekit's kernels (private).
+"""LLVM intrinsics that numba does not expose, for the hit detector's kernels (private).
+
+Kept beside the kernels that inline them: numba's cache of a kernel is stamped with every file of
+its folder (:mod:`aekit._numba`), so an edit here recompiles them.
 
 * :func:`prefetch` asks the CPU to bring the cache line holding ``arr[idx]`` into every cache
   level ahead of its use (``llvm.prefetch``: a hint; it never faults, not even past the end of
