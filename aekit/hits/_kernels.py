@@ -53,7 +53,7 @@ SF_AMAX = 3         # largest |x| of the open hit (the amplitude, whatever the P
 SF_SIZE = 4
 
 #: How far ahead of the in-hit unit the detector asks for the samples (bytes; see
-#: :func:`aekit._intrinsics.prefetch`).
+#: :func:`aekit.hits._intrinsics.prefetch`).
 PREFETCH_BYTES = 8192
 
 #: Lanes of the running sums (a power of two): sample ``g`` goes to lane ``g % LANES``.
