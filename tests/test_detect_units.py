@@ -144,3 +144,19 @@ def test_a_hit_across_chunks_of_different_dtypes(dtypes, pdt, peak_at):
     for c in ("amplitude", "rise_time"):
         np.testing.assert_allclose(got[c].to_numpy(float), [r[c] for r in ref], rtol=1e-12,
                                    err_msg=c)
+
+
+@pytest.mark.parametrize("hdt", [20, 100])
+def test_the_int64_minimum_is_a_crossing(hdt):
+    # |-2^63| does not fit an int64: the magnitude key saturates instead of wrapping negative
+    # (a review found the unit statistics skipping such a sample as below the threshold)
+    x = np.zeros(400, np.int64)
+    x[10], x[30], x[35] = 5, np.iinfo(np.int64).min, 3
+    cat = detect(x, 1.0, sampling_rate=FS, spectra=False, hdt=f"{hdt} samples")
+    ref = naive_detect(x, 1.0, fs=FS, hdt=hdt)
+    assert len(cat) == len(ref)
+    assert cat.step.tolist() == [r["step"] for r in ref]
+    np.testing.assert_allclose(cat.amplitude.to_numpy(float), [r["amplitude"] for r in ref],
+                               rtol=1e-12)
+    np.testing.assert_allclose(cat.rise_time.to_numpy(float), [r["rise_time"] for r in ref],
+                               rtol=1e-12)

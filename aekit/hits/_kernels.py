@@ -226,11 +226,19 @@ def lane_total(acc, tmp):
 
 
 @njit(inline="always")
+def _iabs(v):
+    """``|v|`` as int64; the one int64 whose magnitude does not fit, -2^63, gives 2^63 - 1
+    (it then ties with +-(2^63 - 1), whose float64 magnitude is the same 2^63)."""
+    u = abs(np.int64(v))
+    return u if u >= 0 else np.int64(0x7FFFFFFFFFFFFFFF)
+
+
+@njit(inline="always")
 def key_of(x, xk, isint, kmask, k):
     """Magnitude key of sample ``k``: ordered like ``|x|`` (floats: the sign-cleared bit pattern,
     so NaN and inf sort above every finite value; integers: ``|x|`` as int64)."""
     if isint:
-        return abs(np.int64(x[k]))
+        return _iabs(x[k])
     return np.int64(xk[k] & kmask)
 
 
@@ -268,10 +276,10 @@ def _stats_bits32(xk, s, e, kmask, hik, pa0):
 def _stats_int(x, s, e, hi, pa0):
     blk = x[s:e]
     m = e - s
-    mx = abs(np.int64(blk[0]))
+    mx = _iabs(blk[0])
     cnt = np.int64(1 if (blk[0] >= hi and pa0 == 0) else 0)
     for k in range(1, m):
-        u = abs(np.int64(blk[k]))
+        u = _iabs(blk[k])
         mx = u if u > mx else mx
         cnt += np.int64(1) if (blk[k] >= hi) & (blk[k - 1] < hi) else np.int64(0)
     return mx, cnt
