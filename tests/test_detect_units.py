@@ -12,16 +12,13 @@ in the middle of a unit, and every chunking, and check each hit against the refe
 from __future__ import annotations
 
 import numpy as np
-import pandas as pd
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from aekit.catalogue import make_catalogue
-from aekit.hits import HitDetector, detect
-from naive_detect import naive_detect
-
-FS = 1e6
+from aekit.hits import detect
+from detect_cases import (FS, assert_any_chunking_is_whole, assert_equals_naive,
+                          detector_kwargs, fed_in_chunks)
 
 params = st.fixed_dictionaries({
     "hdt": st.integers(33, 400),
@@ -62,47 +59,20 @@ def long_hits(draw):
     return x
 
 
-def _kwargs(p):
-    md = None if p["extra"] is None else p["hdt"] + p["extra"]
-    return dict(hdt=f"{p['hdt']} samples",
-                pdt=None if p["pdt"] is None else f"{p['pdt']} samples",
-                hlt=f"{p['hlt']} samples",
-                max_duration=None if md is None else f"{md} samples",
-                hlt_origin=p["origin"]), md
-
-
 @settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(x=long_hits(), p=params, chunk=st.sampled_from([97, 1000, 4096, 1 << 20]))
 def test_long_hits_equal_the_naive_reference(x, p, chunk):
-    kw, md = _kwargs(p)
-    thr = 1.0
-    cat = detect(x, thr, sampling_rate=FS, spectra=False, chunk_size=chunk, **kw)
-    ref = naive_detect(x, thr, fs=FS, hdt=p["hdt"], pdt=p["pdt"], hlt=p["hlt"],
-                       max_duration=md, hlt_origin=p["origin"])
-    assert len(cat) == len(ref)
-    for c in ("step", "counts", "counts_to_peak", "cut"):
-        assert cat[c].tolist() == [r[c] for r in ref], c
-    for c in ("amplitude", "rise_time", "duration", "energy", "signal_strength", "rms"):
-        np.testing.assert_allclose(cat[c].to_numpy(float), [r[c] for r in ref], rtol=1e-12,
-                                   err_msg=c)
+    kw, md = detector_kwargs(p)
+    cat = detect(x, 1.0, sampling_rate=FS, spectra=False, chunk_size=chunk, **kw)
+    assert_equals_naive(cat, x, 1.0, hdt=p["hdt"], pdt=p["pdt"], hlt=p["hlt"], max_duration=md,
+                        hlt_origin=p["origin"])
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(x=long_hits(), p=params, cuts=st.lists(st.integers(0, 9000), max_size=8))
 def test_long_hits_any_chunking_gives_identical_catalogue(x, p, cuts):
-    kw, _ = _kwargs(p)
-    whole = pd.DataFrame(detect(x, 1.0, sampling_rate=FS, **kw))
-    det = HitDetector(1.0, sampling_rate=FS, **kw)
-    edges = sorted({0, x.size, *[c for c in cuts if c <= x.size]})
-    parts = [det._feed_cols(x[a:b]) for a, b in zip(edges[:-1], edges[1:])]
-    parts.append(det._flush_cols())
-    parts = [q for q in parts if q is not None]
-    if not parts:
-        assert len(whole) == 0
-        return
-    cols = {c: np.concatenate([q[c] for q in parts]) for c in parts[0]}
-    got = pd.DataFrame(make_catalogue(cols, source="detected"))
-    pd.testing.assert_frame_equal(got, whole, check_exact=True)
+    kw, _ = detector_kwargs(p)
+    assert_any_chunking_is_whole(x, 1.0, cuts, **kw)
 
 
 @pytest.mark.parametrize("pdt", [None, 50])
@@ -113,9 +83,8 @@ def test_peak_walk_compares_values_not_keys_for_int64_beyond_2_53(pdt):
     x[10], x[15], x[20] = 2 ** 53, 2 ** 53 + 1, 5
     kw = dict(hdt="100 samples", pdt=None if pdt is None else f"{pdt} samples")
     cat = detect(x, 1.0, sampling_rate=FS, spectra=False, **kw)
-    ref = naive_detect(x, 1.0, fs=FS, hdt=100, pdt=pdt)
-    assert cat.counts_to_peak.tolist() == [r["counts_to_peak"] for r in ref] == [1]
-    assert cat.rise_time.tolist() == [r["rise_time"] for r in ref] == [0.0]
+    assert_equals_naive(cat, x, 1.0, hdt=100, pdt=pdt)
+    assert cat.counts_to_peak.tolist() == [1] and cat.rise_time.tolist() == [0.0]
 
 
 @pytest.mark.parametrize("dtypes", [(np.float32, np.float64), (np.int16, np.float64),
@@ -131,19 +100,10 @@ def test_a_hit_across_chunks_of_different_dtypes(dtypes, pdt, peak_at):
     x[peak_at] = 5.0
     parts = [x[:200].astype(dtypes[0]), x[200:].astype(dtypes[1])]
     whole = np.concatenate([p.astype(np.float64) for p in parts])
-    kw = dict(hdt="100 samples", pdt=None if pdt is None else f"{pdt} samples", spectra=False)
-    det = HitDetector(1.0, sampling_rate=FS, **kw)
-    cols = [det._feed_cols(p) for p in parts] + [det._flush_cols()]
-    cols = [c for c in cols if c is not None]
-    got = pd.DataFrame(make_catalogue({k: np.concatenate([c[k] for c in cols]) for k in cols[0]},
-                                      source="detected"))
-    ref = naive_detect(whole, 1.0, fs=FS, hdt=100, pdt=pdt)
-    assert len(got) == len(ref) == 1
-    for c in ("step", "counts", "counts_to_peak"):
-        assert got[c].tolist() == [r[c] for r in ref], c
-    for c in ("amplitude", "rise_time"):
-        np.testing.assert_allclose(got[c].to_numpy(float), [r[c] for r in ref], rtol=1e-12,
-                                   err_msg=c)
+    got = fed_in_chunks(parts, 1.0, hdt="100 samples",
+                        pdt=None if pdt is None else f"{pdt} samples", spectra=False)
+    assert len(got) == 1
+    assert_equals_naive(got, whole, 1.0, hdt=100, pdt=pdt)
 
 
 @pytest.mark.parametrize("hdt", [20, 100])
@@ -153,10 +113,4 @@ def test_the_int64_minimum_is_a_crossing(hdt):
     x = np.zeros(400, np.int64)
     x[10], x[30], x[35] = 5, np.iinfo(np.int64).min, 3
     cat = detect(x, 1.0, sampling_rate=FS, spectra=False, hdt=f"{hdt} samples")
-    ref = naive_detect(x, 1.0, fs=FS, hdt=hdt)
-    assert len(cat) == len(ref)
-    assert cat.step.tolist() == [r["step"] for r in ref]
-    np.testing.assert_allclose(cat.amplitude.to_numpy(float), [r["amplitude"] for r in ref],
-                               rtol=1e-12)
-    np.testing.assert_allclose(cat.rise_time.to_numpy(float), [r["rise_time"] for r in ref],
-                               rtol=1e-12)
+    assert_equals_naive(cat, x, 1.0, hdt=hdt)
