@@ -685,7 +685,7 @@ def fill_spectrum_rows(rows, x, g0, tb, tb_start, starts, lens, dc_eps, dc, scra
             # the next row's samples are elsewhere in the chunk (a hit's start, read long
             # ago): ask for them now, so that this row's work hides their latency
             p = max(starts[r + 1] - g0, 0)
-            pe = min(p + lens[r + 1], x.size)
+            pe = min(starts[r + 1] + lens[r + 1] - g0, x.size)
             while p < pe:
                 prefetch(x, p)
                 p += pfl
